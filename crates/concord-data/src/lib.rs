@@ -1,0 +1,44 @@
+//! The dataset model of Concord: states, actions, action spaces, normalisation, and the
+//! file formats demonstrations arrive in.
+//!
+//! Every other Concord crate takes its input from here. A [`Dataset`] holds `M` state-action
+//! pairs (`M x N` states, `M x K` actions, both `f64`), the trajectory and step of every row,
+//! the row's index in its source file, column names, and an [`ActionSpace`] with one
+//! [`ActionDim`] per action column. Construction validates everything once, so code that
+//! holds a `Dataset` never re-checks for NaN, ragged rows or out-of-level actions.
+//!
+//! ```
+//! use concord_data::{ActionDim, ActionSpace, Dataset, Matrix, Normaliser};
+//!
+//! let states = Matrix::from_rows(&[[0.0, 1.0], [0.5, 1.0], [1.0, 3.0]])?;
+//! let actions = Matrix::from_rows(&[[-1.0], [1.0], [1.0]])?;
+//! let data = Dataset::builder(states, actions)
+//!     .state_names(vec!["x".into(), "y".into()])
+//!     .action_names(vec!["steer".into()])
+//!     .action_space(ActionSpace::new(vec![ActionDim::discrete([-1.0, 0.0, 1.0])?])?)
+//!     .build()?;
+//! assert_eq!((data.len(), data.state_dim(), data.action_dim()), (3, 2, 1));
+//!
+//! let norm = Normaliser::fit(data.states())?;
+//! let unit = norm.apply(data.states())?;
+//! assert_eq!(unit.row(2), &[1.0, 1.0]);
+//! assert_eq!(norm.invert(&unit)?, *data.states());
+//! # Ok::<(), concord_data::DataError>(())
+//! ```
+//!
+//! Main types: [`Dataset`] (and [`DatasetBuilder`]), [`Matrix`], [`ActionSpace`] /
+//! [`ActionDim`], [`Normaliser`], [`ColumnSummary`], [`DataError`].
+
+mod action;
+mod dataset;
+mod error;
+mod matrix;
+mod normalise;
+mod summary;
+
+pub use action::{ActionDim, ActionSpace, Inference};
+pub use dataset::{Dataset, DatasetBuilder};
+pub use error::{CellProblem, CellRef, DataError};
+pub use matrix::Matrix;
+pub use normalise::Normaliser;
+pub use summary::{ColumnSummary, Role};

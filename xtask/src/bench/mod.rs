@@ -1,0 +1,78 @@
+//! The benchmark registry and the helpers every benchmark shares.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+/// A benchmark: its name and the function that runs it and returns its figures as JSON.
+struct Bench {
+    name: &'static str,
+    about: &'static str,
+    run: fn(&Options) -> Result<Value, String>,
+}
+
+/// What every benchmark receives.
+pub struct Options {
+    /// Smaller sizes for a smoke run.
+    pub quick: bool,
+}
+
+const BENCHES: &[Bench] = &[];
+
+/// Runs the named benchmarks (all when `names` is empty) and writes `out/<name>.json`.
+pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), String> {
+    if list {
+        for b in BENCHES {
+            println!("{:<12} {}", b.name, b.about);
+        }
+        return Ok(());
+    }
+    let selected: Vec<&Bench> = if names.is_empty() {
+        BENCHES.iter().collect()
+    } else {
+        names
+            .iter()
+            .map(|n| {
+                BENCHES.iter().find(|b| b.name == n).ok_or_else(|| {
+                    let known: Vec<_> = BENCHES.iter().map(|b| b.name).collect();
+                    format!("unknown benchmark '{n}'; known: {}", known.join(", "))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let options = Options { quick };
+    for b in selected {
+        eprintln!("bench {}: {}", b.name, b.about);
+        let figures = b.run(&options)?;
+        let path = out.join(format!("{}.json", b.name));
+        let text = serde_json::to_string_pretty(&figures).map_err(|e| e.to_string())?;
+        std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("{}", serde_json::to_string_pretty(&figures).unwrap_or_default());
+        eprintln!("bench {}: wrote {}", b.name, path.display());
+    }
+    Ok(())
+}
+
+/// Runs `f` `repeats` times and returns the fastest wall time with the last result.
+pub fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (Duration, T) {
+    let mut best = Duration::MAX;
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        let out = f();
+        best = best.min(start.elapsed());
+        last = Some(out);
+    }
+    // `repeats.max(1)` iterations ran, so `last` is set.
+    (best, last.expect("at least one repeat"))
+}
+
+/// Peak resident memory of this process so far, in bytes (Linux `VmHWM`), if available.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

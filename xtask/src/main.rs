@@ -1,0 +1,61 @@
+//! `cargo xtask`: Concord's project automation (benchmarks, and later the thesis
+//! reproduction), as a Rust binary instead of scattered scripts.
+//!
+//! ```text
+//! cargo xtask bench [NAME...] [--out DIR] [--quick]
+//! ```
+//!
+//! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
+//! short summary. Figures are ratios measured within one run where a comparison is the
+//! point (tiled vs naive, parallel vs serial), plus absolute wall times for the record.
+
+mod bench;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "xtask", about = "Concord project automation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run benchmarks and write their figures as JSON.
+    Bench {
+        /// Benchmarks to run (default: all). One of: the names `cargo xtask bench --list` shows.
+        names: Vec<String>,
+        /// Directory for the JSON results.
+        #[arg(long, default_value = "target/concord-bench")]
+        out: PathBuf,
+        /// Smaller sizes, for a smoke run.
+        #[arg(long)]
+        quick: bool,
+        /// List the benchmarks and exit.
+        #[arg(long)]
+        list: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Bench {
+            names,
+            out,
+            quick,
+            list,
+        } => bench::run(&names, &out, quick, list),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
