@@ -27,13 +27,15 @@
 //! ```
 //!
 //! Main types: [`Dataset`] (and [`DatasetBuilder`]), [`Matrix`], [`ActionSpace`] /
-//! [`ActionDim`], [`Normaliser`], [`ColumnSummary`], [`DataError`].
+//! [`ActionDim`], [`Normaliser`], [`ColumnSummary`], [`DataError`], and the
+//! [`progress::Progress`] trait through which long-running code in every crate reports.
 
 mod action;
 mod dataset;
 mod error;
 mod matrix;
 mod normalise;
+pub mod progress;
 mod summary;
 
 pub use action::{ActionDim, ActionSpace, Inference};
