@@ -125,7 +125,9 @@ impl ActionSpace {
             .map(|j| {
                 let (low, high) = actions
                     .column(j)
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                        (l.min(v), h.max(v))
+                    });
                 ActionDim::continuous(low, high)
             })
             .collect::<Result<_, _>>()?;
@@ -149,9 +151,10 @@ impl ActionSpace {
 
     /// Replaces dimension `k`.
     pub fn set(&mut self, k: usize, dim: ActionDim) -> Result<(), DataError> {
-        let slot = self.dims.get_mut(k).ok_or_else(|| {
-            DataError::Shape(format!("action dimension {k} does not exist"))
-        })?;
+        let slot = self
+            .dims
+            .get_mut(k)
+            .ok_or_else(|| DataError::Shape(format!("action dimension {k} does not exist")))?;
         *slot = dim;
         self.validate()
     }
@@ -219,7 +222,9 @@ mod tests {
 
     #[test]
     fn few_repeated_values_are_discrete() {
-        let m = column(&[1.0, -1.0, 0.0, 1.0, 1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0]);
+        let m = column(&[
+            1.0, -1.0, 0.0, 1.0, 1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0,
+        ]);
         let space = ActionSpace::infer(&m, &Inference::default()).unwrap();
         assert_eq!(
             space.dims(),
@@ -233,7 +238,13 @@ mod tests {
     fn many_values_or_too_few_rows_are_continuous() {
         let many: Vec<f64> = (0..40).map(|i| f64::from(i) / 10.0).collect();
         let space = ActionSpace::infer(&column(&many), &Inference::default()).unwrap();
-        assert_eq!(space.dims(), &[ActionDim::Continuous { low: 0.0, high: 3.9 }]);
+        assert_eq!(
+            space.dims(),
+            &[ActionDim::Continuous {
+                low: 0.0,
+                high: 3.9
+            }]
+        );
         let short = ActionSpace::infer(&column(&[0.5, 1.0, 0.5]), &Inference::default()).unwrap();
         assert!(!short.dims()[0].is_discrete());
     }

@@ -188,21 +188,21 @@ fn check_unique<'a>(names: impl Iterator<Item = &'a String>) -> Result<(), DataE
 
 fn check_levels(actions: &Matrix, space: &ActionSpace, names: &[String]) -> Result<(), DataError> {
     for (column, dim) in space.dims().iter().enumerate() {
-        if let crate::ActionDim::Discrete { levels } = dim {
-            if let Some(row) = actions.column(column).position(|v| !dim.admits(v)) {
-                return Err(DataError::Cell {
-                    at: CellRef::Memory {
-                        matrix: "actions",
-                        row,
-                        column,
-                        name: names[column].clone(),
-                    },
-                    problem: CellProblem::NotALevel {
-                        value: actions.get(row, column),
-                        levels: levels.clone(),
-                    },
-                });
-            }
+        if let crate::ActionDim::Discrete { levels } = dim
+            && let Some(row) = actions.column(column).position(|v| !dim.admits(v))
+        {
+            return Err(DataError::Cell {
+                at: CellRef::Memory {
+                    matrix: "actions",
+                    row,
+                    column,
+                    name: names[column].clone(),
+                },
+                problem: CellProblem::NotALevel {
+                    value: actions.get(row, column),
+                    levels: levels.clone(),
+                },
+            });
         }
     }
     Ok(())
@@ -441,7 +441,9 @@ mod tests {
         Dataset::builder(states, actions)
             .trajectory(vec![0, 0, 7, 7])
             .step(vec![0, 1, 0, 1])
-            .action_space(ActionSpace::new(vec![ActionDim::discrete([-1.0, 0.0, 1.0]).unwrap()]).unwrap())
+            .action_space(
+                ActionSpace::new(vec![ActionDim::discrete([-1.0, 0.0, 1.0]).unwrap()]).unwrap(),
+            )
             .build()
             .unwrap()
     }
@@ -458,14 +460,23 @@ mod tests {
         assert_eq!(d.action_names(), &["action_0"]);
         assert_eq!(d.step(), &[0, 1]);
         assert_eq!(d.trajectory(), &[0, 0]);
-        assert_eq!(d.action_space().dims(), &[ActionDim::Continuous { low: -0.5, high: 0.5 }]);
+        assert_eq!(
+            d.action_space().dims(),
+            &[ActionDim::Continuous {
+                low: -0.5,
+                high: 0.5
+            }]
+        );
     }
 
     #[test]
     fn construction_rejects_bad_parts() {
         let s = Matrix::from_rows(&[[0.0], [1.0]]).unwrap();
         let a = Matrix::from_rows(&[[0.0], [f64::INFINITY]]).unwrap();
-        let err = Dataset::builder(s.clone(), a).build().unwrap_err().to_string();
+        let err = Dataset::builder(s.clone(), a)
+            .build()
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("actions row 1, column 0"), "{err}");
         let short = Matrix::from_rows(&[[0.0]]).unwrap();
         assert!(Dataset::builder(s.clone(), short).build().is_err());
@@ -477,11 +488,13 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("not one of the levels"), "{err}");
-        assert!(Dataset::builder(s, a)
-            .state_names(vec!["x".into()])
-            .action_names(vec!["x".into()])
-            .build()
-            .is_err());
+        assert!(
+            Dataset::builder(s, a)
+                .state_names(vec!["x".into()])
+                .action_names(vec!["x".into()])
+                .build()
+                .is_err()
+        );
     }
 
     #[test]
@@ -514,7 +527,10 @@ mod tests {
     fn problems_report_interleaved_trajectories_and_bad_steps() {
         let d = tiny().select_rows(&[0, 2, 1, 3]).unwrap();
         let problems = d.problems();
-        assert!(problems.iter().any(|p| p.contains("separate runs")), "{problems:?}");
+        assert!(
+            problems.iter().any(|p| p.contains("separate runs")),
+            "{problems:?}"
+        );
         let d = tiny().select_rows(&[1, 0]).unwrap();
         assert!(d.problems().iter().any(|p| p.contains("does not increase")));
         assert!(tiny().problems().is_empty());

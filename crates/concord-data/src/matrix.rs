@@ -170,7 +170,10 @@ mod tests {
         assert_eq!(m.column(2).collect::<Vec<_>>(), vec![3.0, 6.0]);
         assert_eq!(m.to_column_major(), vec![1.0, 4.0, 2.0, 5.0, 3.0, 6.0]);
         assert_eq!(m.iter_rows().count(), 2);
-        assert_eq!(m.select_rows(&[1, 0]).as_slice(), &[4.0, 5.0, 6.0, 1.0, 2.0, 3.0]);
+        assert_eq!(
+            m.select_rows(&[1, 0]).as_slice(),
+            &[4.0, 5.0, 6.0, 1.0, 2.0, 3.0]
+        );
     }
 
     #[test]

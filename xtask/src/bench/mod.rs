@@ -1,5 +1,7 @@
 //! The benchmark registry and the helpers every benchmark shares.
 
+mod data;
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -18,7 +20,11 @@ pub struct Options {
     pub quick: bool,
 }
 
-const BENCHES: &[Bench] = &[];
+const BENCHES: &[Bench] = &[Bench {
+    name: "data",
+    about: "streaming CSV read of 1,000,000 x 8 values: time and peak memory",
+    run: data::run,
+}];
 
 /// Runs the named benchmarks (all when `names` is empty) and writes `out/<name>.json`.
 pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), String> {
@@ -45,11 +51,14 @@ pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), 
     let options = Options { quick };
     for b in selected {
         eprintln!("bench {}: {}", b.name, b.about);
-        let figures = b.run(&options)?;
+        let figures = (b.run)(&options)?;
         let path = out.join(format!("{}.json", b.name));
         let text = serde_json::to_string_pretty(&figures).map_err(|e| e.to_string())?;
         std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
-        println!("{}", serde_json::to_string_pretty(&figures).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&figures).unwrap_or_default()
+        );
         eprintln!("bench {}: wrote {}", b.name, path.display());
     }
     Ok(())
@@ -60,6 +69,8 @@ pub fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (Duration, T) {
     let mut best = Duration::MAX;
     let mut last = None;
     for _ in 0..repeats.max(1) {
+        // Drop the previous result first, so memory measurements see one result at a time.
+        drop(last.take());
         let start = Instant::now();
         let out = f();
         best = best.min(start.elapsed());

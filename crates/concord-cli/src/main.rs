@@ -1,0 +1,102 @@
+//! `concord`: find and resolve conflicting demonstrations in Learning-from-Demonstration
+//! datasets.
+//!
+//! ```text
+//! concord inspect FILE [--states COLS] [--actions COLS] [--json]
+//! ```
+//!
+//! Every command that reads a dataset takes the same input options (see
+//! `concord inspect --help`): `--states`/`--actions` as comma-separated column names or a
+//! prefix ending in `*`, `--trajectory`/`--step` to name those columns (or `none`), and
+//! `--discrete COL=LEVELS` / `--continuous COL=LOW,HIGH` to fix an action column's kind.
+//!
+//! Exit codes: 0 on success; 2 on a usage or input error, with one line on stderr that names
+//! the file, and the line and column where there is one; 1 on any other failure.
+//!
+//! # `concord inspect --json`
+//!
+//! One JSON object, stable across releases (keys may be added, never removed or renamed):
+//!
+//! | key | type | meaning |
+//! |---|---|---|
+//! | `file` | string | the path as given |
+//! | `rows` | integer | number of state-action pairs |
+//! | `trajectories` | integer | number of distinct trajectory ids |
+//! | `trajectory_lengths` | object | `min`, `max`, `mean` rows per trajectory |
+//! | `state_columns`, `action_columns` | array of strings | the column names of each role |
+//! | `columns` | array | per column: `name`, `role` (`state`/`action`), `min`, `max`, `mean`, `std` (population) |
+//! | `action_space` | array | per action column: `name`, `kind` (`continuous` with `low`, `high`; or `discrete` with `levels`) |
+//! | `problems` | array of strings | validation problems that do not stop reading (empty when none) |
+
+mod args;
+mod inspect;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use thiserror::Error;
+
+/// Why a command failed, and so which exit code it gets.
+#[derive(Debug, Error)]
+pub enum CliError {
+    /// Bad input data (exit code 2).
+    #[error(transparent)]
+    Data(#[from] concord_data::DataError),
+    /// A bad combination of arguments (exit code 2).
+    #[error("{0}")]
+    Usage(String),
+    /// Output that could not be produced (exit code 1).
+    #[error("{0}")]
+    Output(String),
+}
+
+impl CliError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Data(concord_data::DataError::Write { .. }) | CliError::Output(_) => 1,
+            CliError::Data(_) | CliError::Usage(_) => 2,
+        }
+    }
+}
+
+#[derive(Parser)]
+#[command(
+    name = "concord",
+    version,
+    about = "Find and resolve conflicting demonstrations"
+)]
+struct Cli {
+    /// No progress bars.
+    #[arg(long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Rows, columns, trajectories, per-column statistics, action space and problems.
+    Inspect(inspect::InspectArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Inspect(args) => inspect::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("concord: error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// Prints a value as pretty JSON on stdout.
+fn print_json(value: &impl serde::Serialize) -> Result<(), CliError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| CliError::Output(e.to_string()))?;
+    println!("{text}");
+    Ok(())
+}

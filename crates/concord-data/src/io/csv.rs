@@ -1,0 +1,203 @@
+//! CSV: streamed in, one record at a time, straight into the dataset's storage.
+
+use std::fs::File;
+use std::io::{BufReader, Write};
+use std::path::Path;
+
+use ::csv::{ByteRecord, ReaderBuilder, Trim};
+
+use super::select::{self, Layout, Parts, as_index};
+use super::{ReadOptions, read_error};
+use crate::{CellProblem, CellRef, DataError, Dataset, Matrix};
+
+pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+    let file = File::open(path).map_err(read_error(path))?;
+    let file_len = file.metadata().map_err(read_error(path))?.len();
+    if file_len == 0 {
+        return Err(DataError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    let mut reader = ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .trim(Trim::All)
+        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| csv_error(path, e))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if header.iter().all(String::is_empty) {
+        return Err(DataError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    let layout = select::resolve(path, &header, options)?;
+    let action_names: Vec<String> = layout.actions.iter().map(|&j| header[j].clone()).collect();
+    let levels = select::overrides(options, &action_names);
+
+    let mut record = ByteRecord::new();
+    let mut rows = Rows::default();
+    while reader
+        .read_byte_record(&mut record)
+        .map_err(|e| csv_error(path, e))?
+    {
+        if rows.count == 0 {
+            rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
+        }
+        let line = record
+            .position()
+            .map_or(rows.count as u64 + 2, |p| p.line());
+        if record.len() != header.len() {
+            return Err(DataError::Ragged {
+                path: path.to_path_buf(),
+                line,
+                expected: header.len(),
+                found: record.len(),
+            });
+        }
+        let cell = |j: usize| CellRef::File {
+            path: path.to_path_buf(),
+            line,
+            column: j + 1,
+            name: header[j].clone(),
+        };
+        let number = |j: usize| -> Result<f64, DataError> {
+            let text = String::from_utf8_lossy(&record[j]);
+            let value: f64 = text.parse().map_err(|_| DataError::Cell {
+                at: cell(j),
+                problem: CellProblem::NotNumeric(text.clone().into_owned()),
+            })?;
+            if !value.is_finite() {
+                return Err(DataError::Cell {
+                    at: cell(j),
+                    problem: CellProblem::NotFinite(value),
+                });
+            }
+            Ok(value)
+        };
+        let index = |j: usize| -> Result<u32, DataError> {
+            let text = String::from_utf8_lossy(&record[j]);
+            text.parse::<u32>()
+                .ok()
+                .or_else(|| text.parse::<f64>().ok().and_then(as_index))
+                .ok_or_else(|| DataError::Cell {
+                    at: cell(j),
+                    problem: CellProblem::NotAnIndex(text.into_owned()),
+                })
+        };
+        for &j in &layout.states {
+            rows.states.push(number(j)?);
+        }
+        for (k, &j) in layout.actions.iter().enumerate() {
+            let value = number(j)?;
+            if let Some(dim @ crate::ActionDim::Discrete { levels }) = &levels[k]
+                && !dim.admits(value)
+            {
+                return Err(DataError::Cell {
+                    at: cell(j),
+                    problem: CellProblem::NotALevel {
+                        value,
+                        levels: levels.clone(),
+                    },
+                });
+            }
+            rows.actions.push(value);
+        }
+        if let Some(j) = layout.trajectory {
+            rows.trajectory.push(index(j)?);
+        }
+        if let Some(j) = layout.step {
+            rows.step.push(index(j)?);
+        }
+        rows.count += 1;
+    }
+    if rows.count == 0 {
+        return Err(DataError::HeaderOnly {
+            path: path.to_path_buf(),
+        });
+    }
+    let parts = rows.into_parts(&header, &layout)?;
+    select::assemble(path, parts, options)
+}
+
+/// Column buffers filled while streaming.
+#[derive(Default)]
+struct Rows {
+    count: usize,
+    states: Vec<f64>,
+    actions: Vec<f64>,
+    trajectory: Vec<u32>,
+    step: Vec<u32>,
+}
+
+impl Rows {
+    /// Reserves for the row count the file size suggests, so that a large file is read
+    /// without the buffers doubling past the data's size.
+    fn reserve(&mut self, layout: &Layout, file_len: u64, first_record_bytes: usize) {
+        let estimate = (file_len / first_record_bytes.max(1) as u64) as usize;
+        let rows = estimate + estimate / 16 + 16;
+        self.states.reserve(rows * layout.states.len());
+        self.actions.reserve(rows * layout.actions.len());
+        if layout.trajectory.is_some() {
+            self.trajectory.reserve(rows);
+        }
+        if layout.step.is_some() {
+            self.step.reserve(rows);
+        }
+    }
+
+    fn into_parts(mut self, header: &[String], layout: &Layout) -> Result<Parts, DataError> {
+        self.states.shrink_to_fit();
+        self.actions.shrink_to_fit();
+        let names = |cols: &[usize]| cols.iter().map(|&j| header[j].clone()).collect();
+        Ok(Parts {
+            states: Matrix::new(self.count, layout.states.len(), self.states)?,
+            actions: Matrix::new(self.count, layout.actions.len(), self.actions)?,
+            state_names: names(&layout.states),
+            action_names: names(&layout.actions),
+            trajectory: layout.trajectory.map(|_| self.trajectory),
+            step: layout.step.map(|_| self.step),
+            original_row: None,
+            declared: None,
+        })
+    }
+}
+
+fn csv_error(path: &Path, e: ::csv::Error) -> DataError {
+    let line = e.position().map(|p| p.line());
+    let message = match line {
+        Some(line) => format!("line {line}: {e}"),
+        None => e.to_string(),
+    };
+    match e.into_kind() {
+        ::csv::ErrorKind::Io(source) => DataError::Read {
+            path: path.to_path_buf(),
+            source,
+        },
+        _ => super::format_error(path, message),
+    }
+}
+
+/// Writes `trajectory,step,<states>,<actions>` with shortest round-trip floats.
+pub(super) fn write(out: &mut impl Write, data: &Dataset) -> std::io::Result<()> {
+    let mut writer = ::csv::Writer::from_writer(out);
+    let header = ["trajectory", "step"]
+        .into_iter()
+        .map(str::to_owned)
+        .chain(data.state_names().iter().cloned())
+        .chain(data.action_names().iter().cloned());
+    writer.write_record(header)?;
+    let mut fields: Vec<String> = Vec::with_capacity(2 + data.state_dim() + data.action_dim());
+    for i in 0..data.len() {
+        fields.clear();
+        fields.push(data.trajectory()[i].to_string());
+        fields.push(data.step()[i].to_string());
+        fields.extend(data.states().row(i).iter().map(f64::to_string));
+        fields.extend(data.actions().row(i).iter().map(f64::to_string));
+        writer.write_record(&fields)?;
+    }
+    writer.flush()
+}

@@ -1,0 +1,122 @@
+//! Concord's JSON schema (documented in the module above).
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::select::{self, Parts};
+use super::{ReadOptions, format_error, read_error};
+use crate::{ActionSpace, DataError, Dataset, Matrix};
+
+const FORMAT: &str = "concord-dataset";
+const VERSION: u32 = 1;
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JsonDataset {
+    format: String,
+    version: u32,
+    state_names: Vec<String>,
+    action_names: Vec<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    action_space: Option<ActionSpace>,
+    states: Vec<Vec<f64>>,
+    actions: Vec<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    trajectory: Option<Vec<u32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    step: Option<Vec<u32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    original_row: Option<Vec<usize>>,
+}
+
+pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+    let text = std::fs::read(path).map_err(read_error(path))?;
+    if text.iter().all(u8::is_ascii_whitespace) {
+        return Err(DataError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    let doc: JsonDataset = serde_json::from_slice(&text).map_err(|e| {
+        format_error(
+            path,
+            format!("line {}, column {}: {e}", e.line(), e.column()),
+        )
+    })?;
+    if doc.format != FORMAT || doc.version != VERSION {
+        return Err(format_error(
+            path,
+            format!(
+                "expected format \"{FORMAT}\" version {VERSION}, found \"{}\" version {}",
+                doc.format, doc.version
+            ),
+        ));
+    }
+    let rows = doc.states.len();
+    let lengths = [
+        ("actions", Some(doc.actions.len())),
+        ("trajectory", doc.trajectory.as_ref().map(Vec::len)),
+        ("step", doc.step.as_ref().map(Vec::len)),
+        ("original_row", doc.original_row.as_ref().map(Vec::len)),
+    ];
+    for (array, len) in lengths {
+        if let Some(found) = len.filter(|&n| n != rows) {
+            return Err(DataError::LengthMismatch {
+                path: path.to_path_buf(),
+                array: array.into(),
+                found,
+                reference: "states".into(),
+                expected: rows,
+            });
+        }
+    }
+    let matrix = |what: &str, rows: &[Vec<f64>]| {
+        Matrix::from_rows(rows).map_err(|e| format_error(path, format!("{what}: {e}")))
+    };
+    let parts = Parts {
+        states: matrix("states", &doc.states)?,
+        actions: matrix("actions", &doc.actions)?,
+        state_names: doc.state_names,
+        action_names: doc.action_names,
+        trajectory: doc.trajectory,
+        step: doc.step,
+        original_row: doc.original_row,
+        declared: doc.action_space,
+    };
+    for (what, m, names) in [
+        ("states", &parts.states, &parts.state_names),
+        ("actions", &parts.actions, &parts.action_names),
+    ] {
+        if m.cols() != names.len() {
+            return Err(format_error(
+                path,
+                format!(
+                    "{what} rows have {} values for {} names",
+                    m.cols(),
+                    names.len()
+                ),
+            ));
+        }
+    }
+    let parts = select::reselect(path, parts, options)?;
+    select::assemble(path, parts, options)
+}
+
+pub(super) fn write(out: &mut impl Write, data: &Dataset) -> std::io::Result<()> {
+    let rows = |m: &Matrix| m.iter_rows().map(<[f64]>::to_vec).collect();
+    let doc = JsonDataset {
+        format: FORMAT.into(),
+        version: VERSION,
+        state_names: data.state_names().to_vec(),
+        action_names: data.action_names().to_vec(),
+        action_space: Some(data.action_space().clone()),
+        states: rows(data.states()),
+        actions: rows(data.actions()),
+        trajectory: Some(data.trajectory().to_vec()),
+        step: Some(data.step().to_vec()),
+        original_row: Some(data.original_row().to_vec()),
+    };
+    serde_json::to_writer(&mut *out, &doc)?;
+    out.write_all(b"\n")
+}

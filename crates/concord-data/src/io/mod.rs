@@ -1,0 +1,186 @@
+//! Reading and writing datasets: CSV, JSON, `.npy` and `.npz`.
+//!
+//! The format follows the file extension. [`read`] turns a file into a validated
+//! [`Dataset`]; [`write`] writes one atomically (a temporary file in the same directory,
+//! renamed over the target only when complete), and [`ensure_not_input`] is the guard that
+//! keeps a command from overwriting the file it read.
+//!
+//! # Formats
+//!
+//! **CSV** (`.csv`): a header line, then one row per state-action pair. Which columns are
+//! what is chosen by [`ReadOptions`]; with the defaults:
+//! - the trajectory column is the first one named `trajectory`, `traj`, `episode` or `demo`
+//!   (case-insensitive), the step column the first named `step`, `t` or `timestep`; both are
+//!   optional (without them every row is in trajectory 0, and steps count rows within their
+//!   trajectory);
+//! - action columns are those whose names start with `action` or `a_`; if there are none,
+//!   the last remaining column is the single action;
+//! - state columns are all remaining columns.
+//!
+//! Cells are parsed as `f64` (the trajectory and step as non-negative integers). The file is
+//! read as a stream, one record at a time, straight into the dataset's storage; unselected
+//! columns are skipped unparsed. Values are written in Rust's shortest round-trip form, so
+//! a CSV written and read back is bit-for-bit identical.
+//!
+//! **JSON** (`.json`): Concord's own schema, which keeps the action space:
+//! ```json
+//! {
+//!   "format": "concord-dataset",
+//!   "version": 1,
+//!   "state_names": ["x", "y"],
+//!   "action_names": ["vx"],
+//!   "action_space": [{ "kind": "discrete", "levels": [-1.0, 0.0, 1.0] }],
+//!   "states": [[0.1, 0.2], [0.3, 0.4]],
+//!   "actions": [[1.0], [-1.0]],
+//!   "trajectory": [0, 0],
+//!   "step": [0, 1],
+//!   "original_row": [0, 1]
+//! }
+//! ```
+//! `action_space` (each entry `{"kind": "continuous", "low": .., "high": ..}` or
+//! `{"kind": "discrete", "levels": [..]}`), `trajectory`, `step` and `original_row` are
+//! optional on input. Floats round-trip exactly.
+//!
+//! **NumPy `.npz`**: arrays `states` (M x N), `actions` (M x K, or M for K = 1), and
+//! optionally `trajectory` and `step` (length M, integer). Floats of 4 or 8 bytes and
+//! integers are accepted, in C or Fortran order. Column names are not stored; they read as
+//! `state_0..` and `action_0..`. Written as little-endian `f8` / `i8`, deflate-compressed.
+//!
+//! **NumPy `.npy`**: one 2-D array read as a table with columns `col_0..`, selected like a
+//! CSV file's. Written as `[trajectory, step, states.., actions..]`, so it reads back with
+//! `--states`/`--actions` naming those `col_` columns.
+//!
+//! For `.json` and `.npz`, [`Columns::Auto`] keeps the file's own split into states and
+//! actions; names or prefixes select among all of the file's columns instead.
+
+mod atomic;
+mod csv;
+mod json;
+mod npy;
+mod select;
+
+use std::path::{Path, PathBuf};
+
+pub use self::atomic::ensure_not_input;
+use crate::{ActionDim, DataError, Dataset, Inference};
+
+/// Which columns play a role.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Columns {
+    /// The documented default for the format.
+    #[default]
+    Auto,
+    /// Exactly these columns, in this order.
+    Names(Vec<String>),
+    /// Every column whose name starts with this prefix, in file order.
+    Prefix(String),
+}
+
+/// An optional column (trajectory id, step).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum OptionalColumn {
+    /// Use the first column with one of the conventional names, if there is one.
+    #[default]
+    Auto,
+    /// There is no such column.
+    Absent,
+    /// This column.
+    Named(String),
+}
+
+/// How [`read`] interprets a file.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// State columns.
+    pub states: Columns,
+    /// Action columns.
+    pub actions: Columns,
+    /// Trajectory id column.
+    pub trajectory: OptionalColumn,
+    /// Step column.
+    pub step: OptionalColumn,
+    /// How action kinds are inferred where the file does not say.
+    pub inference: Inference,
+    /// Action kinds fixed by the caller, by column name; they win over the file and over
+    /// inference. Discrete levels given here are checked on every row.
+    pub action_dims: Vec<(String, ActionDim)>,
+}
+
+/// The file formats, by extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// `.csv`
+    Csv,
+    /// `.json`
+    Json,
+    /// `.npy`
+    Npy,
+    /// `.npz`
+    Npz,
+}
+
+impl Format {
+    /// The format a path's extension names.
+    pub fn of(path: &Path) -> Result<Self, DataError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("csv") => Ok(Format::Csv),
+            Some("json") => Ok(Format::Json),
+            Some("npy") => Ok(Format::Npy),
+            Some("npz") => Ok(Format::Npz),
+            _ => Err(DataError::UnsupportedFormat {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// Reads a dataset; the extension picks the format.
+///
+/// A dataset read from a file must have at least 2 rows (a single row has no pair to
+/// compare).
+pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, DataError> {
+    let path = path.as_ref();
+    let data = match Format::of(path)? {
+        Format::Csv => csv::read(path, options)?,
+        Format::Json => json::read(path, options)?,
+        Format::Npy => npy::read_npy(path, options)?,
+        Format::Npz => npy::read_npz(path, options)?,
+    };
+    if data.len() < 2 {
+        return Err(DataError::TooFewRows {
+            path: path.to_path_buf(),
+            rows: data.len(),
+        });
+    }
+    Ok(data)
+}
+
+/// Writes a dataset atomically; the extension picks the format.
+pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
+    let path = path.as_ref();
+    let format = Format::of(path)?;
+    atomic::write_with(path, |out| match format {
+        Format::Csv => csv::write(out, data),
+        Format::Json => json::write(out, data),
+        Format::Npy => npy::write_npy(out, data),
+        Format::Npz => npy::write_npz(out, data),
+    })
+}
+
+fn read_error(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
+    move |source| DataError::Read {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn format_error(path: &Path, message: impl Into<String>) -> DataError {
+    DataError::Format {
+        path: PathBuf::from(path),
+        message: message.into(),
+    }
+}
