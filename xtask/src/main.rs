@@ -3,6 +3,7 @@
 //!
 //! ```text
 //! cargo xtask bench [NAME...] [--out DIR] [--quick]
+//! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...]
 //! ```
 //!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
@@ -10,6 +11,7 @@
 //! point (tiled vs naive, parallel vs serial), plus absolute wall times for the record.
 
 mod bench;
+mod reproduce;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,6 +41,19 @@ enum Command {
         #[arg(long)]
         list: bool,
     },
+    /// Regenerate the thesis' tables from fixed seeds and check its claims (exit non-zero
+    /// when a check fails).
+    Reproduce {
+        /// Fewer datasets and seeds: a smoke run well under a minute.
+        #[arg(long)]
+        quick: bool,
+        /// Directory for the JSON results.
+        #[arg(long, default_value = "target/concord-reproduce")]
+        out: PathBuf,
+        /// Only these reproductions (e.g. table4_3); default: all.
+        #[arg(long, num_args = 1..)]
+        only: Vec<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -50,6 +65,7 @@ fn main() -> ExitCode {
             quick,
             list,
         } => bench::run(&names, &out, quick, list),
+        Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,6 +3,10 @@
 //!
 //! ```text
 //! concord inspect FILE [--states COLS] [--actions COLS] [--json]
+//! concord conflict FILE [--states COLS] [--actions COLS] [--sigma S] [--joint] [--top K] [--json] [--pruned TOL]
+//! concord uncertainty FILE --method split|anchored|dropout|ensemble [--epochs E] [--seed S] [--top K] [--json]
+//! concord clean FILE -o OUT [--detector ue|cva|consensus|classifier] [--threshold T|auto] [--mf F]
+//!               [--select greedy|proportional|kde] [--seed S] [--iterative] [--velocity A=S,...] [--json]
 //! ```
 //!
 //! Every command that reads a dataset takes the same input options (see
@@ -29,8 +33,11 @@
 //! | `problems` | array of strings | validation problems that do not stop reading (empty when none) |
 
 mod args;
+mod clean;
+mod conflict;
 mod inspect;
 mod progress;
+mod uncertainty;
 
 use std::process::ExitCode;
 
@@ -78,12 +85,24 @@ struct Cli {
 enum Command {
     /// Rows, columns, trajectories, per-column statistics, action space and problems.
     Inspect(inspect::InspectArgs),
+    /// Conflicting demonstrations: per action dimension the matrix mean, per-row maxima and
+    /// means, and the most conflicting pairs (Conflict Value Algorithm).
+    Conflict(conflict::ConflictArgs),
+    /// Per row and action dimension, a network's predicted mean and variance (split network:
+    /// high variance marks conflicting demonstrations; JSON schema in `uncertainty.rs`).
+    Uncertainty(uncertainty::UncertaintyArgs),
+    /// Find the option classes (clusters of conflicting demonstrations), give each one
+    /// label, and write the corrected dataset, its changes (CSV) and a report (JSON).
+    Clean(clean::CleanArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Inspect(args) => inspect::run(args),
+        Command::Conflict(args) => conflict::run(args, cli.quiet),
+        Command::Uncertainty(args) => uncertainty::run(args, cli.quiet),
+        Command::Clean(args) => clean::run(args, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,10 @@
 //! The benchmark registry and the helpers every benchmark shares.
 
+mod cluster;
+mod conflict;
 mod data;
+mod nn;
+mod options;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -20,11 +24,33 @@ pub struct Options {
     pub quick: bool,
 }
 
-const BENCHES: &[Bench] = &[Bench {
-    name: "data",
-    about: "streaming CSV read of 1,000,000 x 8 values: time and peak memory",
-    run: data::run,
-}];
+const BENCHES: &[Bench] = &[
+    Bench {
+        name: "data",
+        about: "streaming CSV read of 1,000,000 x 8 values: time and peak memory",
+        run: data::run,
+    },
+    Bench {
+        name: "conflict",
+        about: "CVA: tiled vs naive at M=20,000; exact at 100,000 x 8; pruned at 1,000,000 x 4",
+        run: conflict::run,
+    },
+    Bench {
+        name: "cluster",
+        about: "DBSCAN at 100,000 / 1,000,000 2-D points, mean NN of 1,000,000 3-D, KDE, vs kiddo",
+        run: cluster::run,
+    },
+    Bench {
+        name: "nn",
+        about: "network training throughput, faer vs hand-written kernels, split-net fit, ensemble speed-up",
+        run: nn::run,
+    },
+    Bench {
+        name: "options",
+        about: "Option Class step: single run on 2,000 / 20,000 rows, one iterative pass on 2,000",
+        run: options::run,
+    },
+];
 
 /// Runs the named benchmarks (all when `names` is empty) and writes `out/<name>.json`.
 pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), String> {

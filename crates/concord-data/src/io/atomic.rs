@@ -8,7 +8,7 @@ use crate::DataError;
 
 /// Writes through `fill` into a temporary file next to `path`, then renames it over `path`.
 /// A reader never sees a half-written file, and a failed write leaves the old file intact.
-pub(super) fn write_with(
+pub fn write_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
 ) -> Result<(), DataError> {
@@ -30,9 +30,29 @@ pub(super) fn write_with(
         fill(&mut out).map_err(fail)?;
         out.flush().map_err(fail)?;
     }
+    if let Some(permissions) = final_permissions(path) {
+        temp.as_file().set_permissions(permissions).map_err(fail)?;
+    }
     temp.as_file().sync_all().map_err(fail)?;
     temp.persist(path).map_err(|e| fail(e.error))?;
     Ok(())
+}
+
+/// A replaced file keeps its permissions; on Unix a new one gets the usual `rw-r--r--`
+/// rather than the owner-only mode temporary files are created with.
+fn final_permissions(path: &Path) -> Option<std::fs::Permissions> {
+    if let Ok(meta) = std::fs::metadata(path) {
+        return Some(meta.permissions());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        Some(std::fs::Permissions::from_mode(0o644))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
 }
 
 /// Refuses to write `output` when it is one of `inputs` (the same file, however the paths
@@ -52,4 +72,24 @@ pub fn ensure_not_input(output: &Path, inputs: &[&Path], force: bool) -> Result<
         }
     }
     Ok(())
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use std::os::unix::fs::PermissionsExt;
+
+    use super::*;
+
+    #[test]
+    fn new_files_are_world_readable_and_replaced_files_keep_their_mode() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.txt");
+        write_with(&path, |out| out.write_all(b"one")).unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&path), 0o644);
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        write_with(&path, |out| out.write_all(b"two")).unwrap();
+        assert_eq!(mode(&path), 0o600);
+        assert_eq!(std::fs::read(&path).unwrap(), b"two");
+    }
 }

@@ -61,7 +61,7 @@ mod select;
 
 use std::path::{Path, PathBuf};
 
-pub use self::atomic::ensure_not_input;
+pub use self::atomic::{ensure_not_input, write_with};
 use crate::{ActionDim, DataError, Dataset, Inference};
 
 /// Which columns play a role.
@@ -163,7 +163,7 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, Da
 pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
     let path = path.as_ref();
     let format = Format::of(path)?;
-    atomic::write_with(path, |out| match format {
+    write_with(path, |out| match format {
         Format::Csv => csv::write(out, data),
         Format::Json => json::write(out, data),
         Format::Npy => npy::write_npy(out, data),

@@ -1,0 +1,338 @@
+//! `concord clean`: find the option classes of a dataset and write a corrected copy.
+//!
+//! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
+//! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
+//! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
+//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
+//! input unless `--force`.
+//!
+//! # `concord clean --json`
+//!
+//! One JSON object, stable across releases (keys may be added, never removed or renamed):
+//!
+//! | key | type | meaning |
+//! |---|---|---|
+//! | `input`, `output`, `changes_csv`, `report_json` | string | the files read and written |
+//! | `rows` | integer | rows of the input |
+//! | `classes` | integer | option classes found |
+//! | `changed_per_dimension` | array of `[name, count]` | values changed per action column |
+//! | `metric_radius` | number | radius of the opposing-pair metric on normalised states |
+//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `overcorrected`, `success` |
+//! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, ValueEnum};
+use concord_data::io::{ensure_not_input, write_with};
+use concord_data::{Dataset, progress::Progress};
+use concord_options::{
+    CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
+    Outcome, PairRule, Threshold, correction_outcome, mean_step_length, option_classes,
+};
+use concord_uncertainty::Training;
+use serde::Serialize;
+
+use crate::args::DataArgs;
+use crate::{CliError, print_json, progress};
+
+/// The detector, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum DetectorArg {
+    /// Split-network variance (aleatoric uncertainty).
+    Ue,
+    /// Conflict Value Algorithm, per-point maximum.
+    Cva,
+    /// Mean split-network score of five seeds.
+    Consensus,
+    /// Softmax classifier confidence (discrete actions).
+    Classifier,
+}
+
+/// The label selector, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SelectArg {
+    /// Most frequent value.
+    Greedy,
+    /// Random by frequency.
+    Proportional,
+    /// Highest kernel-density peak.
+    Kde,
+}
+
+/// Arguments of `concord clean`.
+#[derive(Args, Debug)]
+pub struct CleanArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// The corrected dataset (format from its extension). Also writes
+    /// `<OUT stem>.changes.csv` and `<OUT stem>.report.json` beside it.
+    #[arg(short, long, value_name = "OUT")]
+    output: PathBuf,
+    /// How rows are scored.
+    #[arg(long, value_enum, default_value = "ue")]
+    detector: DetectorArg,
+    /// Threshold on normalised scores in [0, 1], or 'auto' (Otsu).
+    #[arg(long, default_value = "auto")]
+    threshold: String,
+    /// DBSCAN radius multiplier: eps = mean nearest-neighbour distance * mf.
+    #[arg(long, default_value_t = OptionClassConfig::default().mf)]
+    mf: f64,
+    /// How each class's label is chosen.
+    #[arg(long, value_enum, default_value = "kde")]
+    select: SelectArg,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Epochs of the detector network (per stage).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Feed the trajectories one at a time, re-running on the aggregate after each (as the
+    /// interactive loop does); prints the time of every pass.
+    #[arg(long)]
+    iterative: bool,
+    /// For the before/after metric: which state column each action moves, e.g.
+    /// 'a_x=x,a_y=y' (actions not listed are not velocities).
+    #[arg(long, value_name = "ACTION=STATE,...")]
+    velocity: Option<String>,
+    /// Radius of the before/after metric on normalised states (default: 1.5 x the data's
+    /// mean step length).
+    #[arg(long)]
+    radius: Option<f64>,
+    /// Overwrite existing output files, even the input itself.
+    #[arg(long)]
+    force: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    input: String,
+    output: String,
+    changes_csv: String,
+    report_json: String,
+    rows: usize,
+    classes: usize,
+    changed_per_dimension: Vec<(String, usize)>,
+    metric_radius: f64,
+    before_after: &'a Outcome,
+    passes: Vec<f64>,
+}
+
+/// Runs the command.
+pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
+    let data = args.data.read()?;
+    let config = config(args)?;
+    let changes_path = sibling(&args.output, "changes.csv");
+    let report_path = sibling(&args.output, "report.json");
+    for out in [&args.output, &changes_path, &report_path] {
+        ensure_not_input(out, &[&args.data.file], args.force)?;
+    }
+    let rule = metric_rule(args, &data)?;
+    let bar = progress::for_terminal(quiet);
+    let (cleaned, passes) = if args.iterative {
+        iterate(&data, config, bar.as_ref())?
+    } else {
+        (
+            option_classes(&data, &config, bar.as_ref()).map_err(options_error)?,
+            Vec::new(),
+        )
+    };
+    let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
+
+    concord_data::io::write(&args.output, &cleaned.data)?;
+    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
+    write_with(&report_path, |out| {
+        out.write_all(cleaned.report.to_json().as_bytes())
+    })?;
+
+    let summary = Summary {
+        input: args.data.file.display().to_string(),
+        output: args.output.display().to_string(),
+        changes_csv: changes_path.display().to_string(),
+        report_json: report_path.display().to_string(),
+        rows: data.len(),
+        classes: cleaned.report.classes.len(),
+        changed_per_dimension: changed_per_dimension(&data, &cleaned.report),
+        metric_radius: rule.radius,
+        before_after: &outcome,
+        passes,
+    };
+    if args.json {
+        print_json(&summary)
+    } else {
+        print_text(&summary);
+        Ok(())
+    }
+}
+
+fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
+    let mut training = Training::default();
+    if let Some(e) = args.epochs {
+        training.epochs = e;
+        training.min_steps = 0;
+    }
+    let threshold = match args.threshold.as_str() {
+        "auto" => Threshold::Auto,
+        t => Threshold::Fixed(t.parse().map_err(|_| {
+            CliError::Usage(format!(
+                "--threshold {t}: expected a number in [0, 1] or 'auto'"
+            ))
+        })?),
+    };
+    let config = OptionClassConfig {
+        detector: match args.detector {
+            DetectorArg::Ue => Detector::SplitNet(training),
+            DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
+            DetectorArg::Consensus => Detector::Consensus { training, seeds: 5 },
+            DetectorArg::Classifier => Detector::Classifier(training),
+        },
+        threshold,
+        mf: args.mf,
+        selector: match args.select {
+            SelectArg::Greedy => LabelSelector::Greedy,
+            SelectArg::Proportional => LabelSelector::Proportional,
+            SelectArg::Kde => LabelSelector::default(),
+        },
+        seed: args.seed,
+        ..OptionClassConfig::default()
+    };
+    config.validate().map_err(options_error)?;
+    Ok(config)
+}
+
+fn iterate(
+    data: &Dataset,
+    config: OptionClassConfig,
+    bar: &dyn Progress,
+) -> Result<(concord_options::Cleaned, Vec<f64>), CliError> {
+    let mut cleaner = IterativeCleaner::new(config).map_err(options_error)?;
+    let mut times = Vec::new();
+    let mut last = None;
+    for trajectory in data.split_by_trajectory() {
+        let pass = cleaner
+            .add_trajectory(&trajectory, bar)
+            .map_err(options_error)?;
+        times.push(pass.elapsed.as_secs_f64());
+        last = Some(pass.cleaned);
+    }
+    // A dataset has at least one row, so at least one trajectory.
+    let last = last.expect("at least one trajectory");
+    // The aggregate is in trajectory order; map its rows back to the file's order. Original
+    // row numbers are unique in a dataset read from a file.
+    let position: HashMap<usize, usize> = data
+        .original_row()
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| (r, i))
+        .collect();
+    let mut actions = data.actions().clone();
+    for (i, row) in last.data.original_row().iter().enumerate() {
+        actions
+            .row_mut(position[row])
+            .copy_from_slice(last.data.actions().row(i));
+    }
+    let mut report = last.report;
+    for change in &mut report.changes {
+        change.row = position[&change.original_row];
+    }
+    for class in &mut report.classes {
+        class.rows = class.original_rows.iter().map(|r| position[r]).collect();
+    }
+    Ok((
+        concord_options::Cleaned {
+            data: data.with_actions(actions)?,
+            report,
+        },
+        times,
+    ))
+}
+
+fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
+    let mut velocity = vec![None; data.action_dim()];
+    if let Some(spec) = &args.velocity {
+        for pair in spec.split(',') {
+            let (action, state) = pair.split_once('=').ok_or_else(|| {
+                CliError::Usage(format!("--velocity {pair}: expected ACTION=STATE"))
+            })?;
+            let find = |names: &[String], name: &str, role: &str| {
+                names.iter().position(|n| n == name.trim()).ok_or_else(|| {
+                    CliError::Usage(format!(
+                        "--velocity: no {role} column '{name}' (available: {})",
+                        names.join(", ")
+                    ))
+                })
+            };
+            let k = find(data.action_names(), action, "action")?;
+            velocity[k] = Some(find(data.state_names(), state, "state")?);
+        }
+    }
+    let radius = match args.radius {
+        Some(r) if !(r.is_finite() && r > 0.0) => {
+            return Err(CliError::Usage(format!(
+                "--radius {r}: expected a positive number"
+            )));
+        }
+        Some(r) => r,
+        None => {
+            let step = mean_step_length(data).map_err(options_error)?;
+            if step > 0.0 { 1.5 * step } else { 0.05 }
+        }
+    };
+    Ok(PairRule::new(radius, velocity))
+}
+
+fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
+    data.action_names()
+        .iter()
+        .enumerate()
+        .map(|(k, name)| (name.clone(), report.changed_in(k)))
+        .collect()
+}
+
+/// `dir/stem.<suffix>` for `dir/stem.ext`.
+fn sibling(output: &Path, suffix: &str) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    output.with_file_name(format!("{stem}.{suffix}"))
+}
+
+fn options_error(e: OptionsError) -> CliError {
+    match e {
+        OptionsError::Data(d) => CliError::Data(d),
+        OptionsError::Config(_) | OptionsError::Unsupported(_) => CliError::Usage(e.to_string()),
+        other => CliError::Output(other.to_string()),
+    }
+}
+
+fn print_text(s: &Summary<'_>) {
+    println!("{}: {} rows, {} option classes", s.input, s.rows, s.classes);
+    for (name, n) in &s.changed_per_dimension {
+        println!("  {name}: {n} values changed");
+    }
+    println!(
+        "opposing pairs within {:.4} (normalised states), before -> after:",
+        s.metric_radius
+    );
+    for d in &s.before_after.dimensions {
+        println!(
+            "  {}: {} -> {} (conflict set {} rows, {} changes outside it)",
+            d.name, d.pairs_before, d.remaining, d.conflict_set, d.overcorrected
+        );
+    }
+    if !s.passes.is_empty() {
+        let total: f64 = s.passes.iter().sum();
+        println!(
+            "{} passes, {:.2} s in all, last {:.2} s",
+            s.passes.len(),
+            total,
+            s.passes[s.passes.len() - 1]
+        );
+    }
+    println!("wrote {}, {}, {}", s.output, s.changes_csv, s.report_json);
+}

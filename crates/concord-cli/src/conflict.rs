@@ -1,0 +1,226 @@
+//! `concord conflict`: which demonstrations contradict each other, by the Conflict Value
+//! Algorithm (Ledesma et al. 2018; `docs/conflict.md`).
+//!
+//! Two rows conflict when their states are close (RMS distance on `[0, 1]`-normalised
+//! columns, weighed by `exp(-delta^2 / (2 sigma^2))`) and their actions differ. The text
+//! output lists, per action column, the matrix mean (the thesis' dataset-level figure), the
+//! largest per-row conflict, and the most conflicting pairs with their rows (0-based data
+//! rows of the input file) and trajectories.
+//!
+//! # `concord conflict --json`
+//!
+//! One JSON object, stable across releases (keys may be added, never removed or renamed).
+//! Row indices `i`, `j` and `point_partner` are 0-based positions in the dataset as read;
+//! `original_i`/`original_j` are the rows of the input file they came from.
+//!
+//! | key | type | meaning |
+//! |---|---|---|
+//! | `file` | string | the path as given |
+//! | `sigma` | number | the kernel width used |
+//! | `rows` | integer | number of state-action pairs `M` |
+//! | `mode` | string | `exact` or `pruned` |
+//! | `tolerance` | number or null | the pruning tolerance (`null` when exact) |
+//! | `evaluated_pairs` | integer | unordered pairs computed: `M (M - 1) / 2` when exact |
+//! | `dimensions` | array | one object per action column, in column order (below) |
+//! | `joint` | object or null | the same object for the joint measure (`--joint`), else `null` |
+//!
+//! Each dimension object:
+//!
+//! | key | type | meaning |
+//! |---|---|---|
+//! | `name` | string | the action column, or `joint` |
+//! | `matrix_mean` | number | mean of all `M x M` conflicts, diagonal zeros included |
+//! | `max` | number | the largest `point_max` |
+//! | `point_max` | array of numbers | per row, the largest conflict with any other row |
+//! | `point_partner` | array of integers or nulls | per row, the row attaining `point_max` (`null` if none was evaluated) |
+//! | `point_mean` | array of numbers | per row, the mean conflict with the `M - 1` other rows |
+//! | `top_pairs` | array | the `--top` most conflicting pairs, highest first: `i`, `j` (`i < j`), `conflict`, `original_i`, `original_j`, `trajectory_i`, `trajectory_j` |
+//! | `error_bound` | object | how far each output may lie below its exact value: `point_max`, `point_mean`, `matrix_mean`, and `exact_above` (top pairs at or above it are exactly the true ones); all 0 when exact |
+
+use clap::Args;
+use concord_conflict::{
+    ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Sigma, Tolerance,
+    conflict_report,
+};
+use serde::Serialize;
+
+use crate::args::DataArgs;
+use crate::{CliError, print_json, progress};
+
+/// Arguments of `concord conflict`.
+#[derive(Args, Debug)]
+pub struct ConflictArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Width of the state weight exp(-delta^2 / (2 sigma^2)), in normalised RMS state
+    /// distance (the thesis uses 0.1).
+    #[arg(long, value_name = "S", default_value_t = Sigma::DEFAULT.get())]
+    sigma: f64,
+    /// Also measure the joint conflict over all action columns, ||y_i - y_j|| / sqrt(K).
+    #[arg(long)]
+    joint: bool,
+    /// How many of the most conflicting pairs to list per dimension.
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    top: usize,
+    /// Print one JSON object instead of text (schema: the docs of src/conflict.rs).
+    #[arg(long)]
+    json: bool,
+    /// Skip pairs whose state weight is below TOL (0 < TOL < 1), found by a spatial index:
+    /// faster on large files; every output then states its error bound.
+    #[arg(long, value_name = "TOL")]
+    pruned: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Output<'a> {
+    file: String,
+    sigma: f64,
+    rows: usize,
+    mode: &'static str,
+    tolerance: Option<f64>,
+    evaluated_pairs: u64,
+    dimensions: Vec<Dimension<'a>>,
+    joint: Option<Dimension<'a>>,
+}
+
+#[derive(Serialize)]
+struct Dimension<'a> {
+    #[serde(flatten)]
+    conflict: &'a DimensionConflict,
+    max: f64,
+}
+
+impl<'a> Dimension<'a> {
+    fn new(conflict: &'a DimensionConflict) -> Self {
+        Self {
+            conflict,
+            max: conflict.point_max.iter().copied().fold(0.0, f64::max),
+        }
+    }
+}
+
+/// Runs the command; `quiet` turns the progress bar off.
+pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
+    let config = config(args).map_err(usage)?;
+    let data = args.data.read()?;
+    let progress = progress::for_terminal(quiet);
+    let report = conflict_report(&data, &config, progress.as_ref()).map_err(|e| match e {
+        ConflictError::Data(e) => CliError::Data(e),
+        other => usage(other),
+    })?;
+    let output = Output {
+        file: args.data.file.display().to_string(),
+        sigma: report.sigma.get(),
+        rows: report.rows,
+        mode: match report.mode {
+            Mode::Exact => "exact",
+            Mode::Pruned { .. } => "pruned",
+        },
+        tolerance: match report.mode {
+            Mode::Exact => None,
+            Mode::Pruned { tolerance } => Some(tolerance.get()),
+        },
+        evaluated_pairs: report.evaluated_pairs,
+        dimensions: report.dimensions.iter().map(Dimension::new).collect(),
+        joint: report.joint.as_ref().map(Dimension::new),
+    };
+    if args.json {
+        print_json(&output)
+    } else {
+        print_text(&output);
+        Ok(())
+    }
+}
+
+fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
+    let mode = match args.pruned {
+        None => Mode::Exact,
+        Some(tolerance) => Mode::Pruned {
+            tolerance: Tolerance::new(tolerance)?,
+        },
+    };
+    Ok(ConflictConfig {
+        sigma: Sigma::new(args.sigma)?,
+        top_k: args.top,
+        joint: args.joint,
+        mode,
+        ..ConflictConfig::default()
+    })
+}
+
+fn usage(e: ConflictError) -> CliError {
+    CliError::Usage(e.to_string())
+}
+
+fn print_text(out: &Output<'_>) {
+    let all_pairs = (out.rows as u64) * (out.rows as u64).saturating_sub(1) / 2;
+    println!("{}", out.file);
+    println!(
+        "  {} rows, sigma {}, {} of {} pairs evaluated ({})",
+        out.rows,
+        out.sigma,
+        out.evaluated_pairs,
+        all_pairs,
+        match out.tolerance {
+            None => "exact".to_owned(),
+            Some(t) => format!("pruned at weight < {t}: values may be low by the bounds shown"),
+        }
+    );
+    println!();
+    let pruned = out.tolerance.is_some();
+    let bound_header = if pruned { "max error" } else { "" };
+    println!(
+        "  {:<16} {:>12} {:>12} {:>12}",
+        "dimension", "matrix mean", "max", bound_header
+    );
+    let dims: Vec<&Dimension<'_>> = out.dimensions.iter().chain(&out.joint).collect();
+    for d in &dims {
+        let bound = if pruned {
+            number(d.conflict.error_bound.point_max)
+        } else {
+            String::new()
+        };
+        println!(
+            "  {:<16} {:>12} {:>12} {:>12}",
+            d.conflict.name,
+            number(d.conflict.matrix_mean),
+            number(d.max),
+            bound
+        );
+    }
+    for d in &dims {
+        println!();
+        print_pairs(&d.conflict.name, &d.conflict.top_pairs);
+    }
+}
+
+fn print_pairs(name: &str, pairs: &[ConflictPair]) {
+    if pairs.is_empty() {
+        println!("  {name}: no conflicting pairs");
+        return;
+    }
+    println!("  {name}: most conflicting pairs (input rows, 0-based)");
+    println!(
+        "    {:>12} {:>10} {:>10} {:>10} {:>10}",
+        "conflict", "row", "trajectory", "row", "trajectory"
+    );
+    for p in pairs {
+        println!(
+            "    {:>12} {:>10} {:>10} {:>10} {:>10}",
+            number(p.conflict),
+            p.original_i,
+            p.trajectory_i,
+            p.original_j,
+            p.trajectory_j
+        );
+    }
+}
+
+/// Six decimals, or three significant digits for values too small to show that way.
+fn number(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:.3e}")
+    } else {
+        format!("{v:.6}")
+    }
+}

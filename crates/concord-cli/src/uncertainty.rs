@@ -1,0 +1,225 @@
+//! `concord uncertainty`: train an uncertainty-estimating network on a dataset (states ->
+//! actions) and report, per row and action dimension, the predicted mean and variance.
+//!
+//! ```text
+//! concord uncertainty FILE --method split|anchored|dropout|ensemble [--epochs E] [--seed S] [--top K] [--json]
+//! ```
+//!
+//! `split` (the default detector of conflicts) measures aleatoric uncertainty: its variance
+//! is high where demonstrations contradict each other. `anchored`, `dropout` and `ensemble`
+//! measure epistemic uncertainty (high away from the data), which does not see conflicts.
+//! `--epochs E` trains exactly `E` epochs (per stage for `split`); without it the library
+//! default runs 500 epochs and at least 4000 optimiser steps, so that small files converge.
+//! The text output lists, per action dimension, variance statistics and the `K` rows with
+//! the highest variance (their original row, trajectory and step).
+//!
+//! # `concord uncertainty --json`
+//!
+//! One JSON object, stable across releases (keys may be added, never removed or renamed):
+//!
+//! | key | type | meaning |
+//! |---|---|---|
+//! | `file` | string | the path as given |
+//! | `method` | string | `split`, `anchored`, `dropout` or `ensemble` |
+//! | `estimator` | string | the estimator's readable name |
+//! | `seed` | integer | the seed used |
+//! | `epochs` | integer or null | `--epochs`, null for the default schedule |
+//! | `rows` | integer | number of state-action pairs |
+//! | `state_columns`, `action_columns` | array of strings | the column names of each role |
+//! | `dimensions` | array | per action column: `name`, `mean_variance`, `median_variance`, `max_variance` |
+//! | `predictions` | array | per row, in file order: `row` (original 0-based data row), `trajectory`, `step`, `mean` and `variance` (arrays, one value per action column, in the actions' units) |
+
+use clap::Args;
+use concord_data::Dataset;
+use concord_uncertainty::{Method, Prediction, Training, UncertaintyError};
+use serde::Serialize;
+
+use crate::args::DataArgs;
+use crate::{CliError, print_json, progress};
+
+/// Arguments of `concord uncertainty`.
+#[derive(Args, Debug)]
+pub struct UncertaintyArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Estimator: split (aleatoric, finds conflicts), anchored, dropout or ensemble
+    /// (epistemic).
+    #[arg(long, value_parser = parse_method)]
+    method: Method,
+    /// Training epochs (per stage for split); default: 500 and at least 4000 steps.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    epochs: Option<u32>,
+    /// Seed of every random draw; the same seed gives the same output.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Rows with the highest variance listed per action dimension (text output).
+    #[arg(long, default_value_t = 10)]
+    top: usize,
+    /// Print one JSON object instead of text (schema in the module docs).
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    s.parse()
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    file: String,
+    method: &'static str,
+    estimator: &'static str,
+    seed: u64,
+    epochs: Option<u32>,
+    rows: usize,
+    state_columns: &'a [String],
+    action_columns: &'a [String],
+    dimensions: Vec<Dimension<'a>>,
+    predictions: Vec<Row>,
+}
+
+#[derive(Serialize)]
+struct Dimension<'a> {
+    name: &'a str,
+    mean_variance: f64,
+    median_variance: f64,
+    max_variance: f64,
+}
+
+#[derive(Serialize)]
+struct Row {
+    row: usize,
+    trajectory: u32,
+    step: u32,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+}
+
+/// Runs the command.
+pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
+    let data = args.data.read()?;
+    let training = Training {
+        seed: args.seed,
+        ..match args.epochs {
+            Some(e) => Training {
+                epochs: e as usize,
+                min_steps: 0,
+                ..Training::default()
+            },
+            None => Training::default(),
+        }
+    };
+    let mut estimator = args.method.estimator(training);
+    let bar = progress::for_terminal(quiet);
+    estimator
+        .fit(data.states(), data.actions(), bar.as_ref())
+        .map_err(|e| model_error(&args.data, e))?;
+    let prediction = estimator
+        .predict(data.states())
+        .map_err(|e| model_error(&args.data, e))?;
+    let report = Report {
+        file: args.data.file.display().to_string(),
+        method: args.method.as_str(),
+        estimator: estimator.name(),
+        seed: args.seed,
+        epochs: args.epochs,
+        rows: data.len(),
+        state_columns: data.state_names(),
+        action_columns: data.action_names(),
+        dimensions: dimensions(&data, &prediction),
+        predictions: rows(&data, &prediction),
+    };
+    if args.json {
+        print_json(&report)
+    } else {
+        print_text(&report, &data, args.top);
+        Ok(())
+    }
+}
+
+/// Bad data or settings are input errors (exit 2); a failed training is not.
+fn model_error(data: &DataArgs, e: UncertaintyError) -> CliError {
+    let message = format!("{}: {e}", data.file.display());
+    match e {
+        UncertaintyError::Shape(_)
+        | UncertaintyError::NonFinite { .. }
+        | UncertaintyError::Config(_) => CliError::Usage(message),
+        _ => CliError::Output(message),
+    }
+}
+
+fn dimensions<'a>(data: &'a Dataset, p: &Prediction) -> Vec<Dimension<'a>> {
+    data.action_names()
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let mut v: Vec<f64> = p.variance.column(k).collect();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            Dimension {
+                name,
+                mean_variance: v.iter().sum::<f64>() / n as f64,
+                median_variance: if n % 2 == 1 {
+                    v[n / 2]
+                } else {
+                    0.5 * (v[n / 2 - 1] + v[n / 2])
+                },
+                max_variance: v[n - 1],
+            }
+        })
+        .collect()
+}
+
+fn rows(data: &Dataset, p: &Prediction) -> Vec<Row> {
+    (0..data.len())
+        .map(|i| Row {
+            row: data.original_row()[i],
+            trajectory: data.trajectory()[i],
+            step: data.step()[i],
+            mean: p.mean.row(i).to_vec(),
+            variance: p.variance.row(i).to_vec(),
+        })
+        .collect()
+}
+
+fn print_text(r: &Report<'_>, data: &Dataset, top: usize) {
+    println!("{}", r.file);
+    println!(
+        "  {} on {} rows ({} -> {})",
+        r.estimator,
+        r.rows,
+        r.state_columns.join(", "),
+        r.action_columns.join(", ")
+    );
+    for (k, d) in r.dimensions.iter().enumerate() {
+        println!();
+        println!(
+            "  {}: variance mean {:.6}, median {:.6}, max {:.6} ({:.1}x the median)",
+            d.name,
+            d.mean_variance,
+            d.median_variance,
+            d.max_variance,
+            d.max_variance / d.median_variance
+        );
+        let mut order: Vec<usize> = (0..r.predictions.len()).collect();
+        order.sort_by(|&a, &b| {
+            r.predictions[b].variance[k].total_cmp(&r.predictions[a].variance[k])
+        });
+        println!(
+            "    {:>6} {:>10} {:>6} {:>12} {:>12} {:>12}",
+            "row", "trajectory", "step", "action", "mean", "variance"
+        );
+        for &i in order.iter().take(top) {
+            let p = &r.predictions[i];
+            println!(
+                "    {:>6} {:>10} {:>6} {:>12.6} {:>12.6} {:>12.6}",
+                p.row,
+                p.trajectory,
+                p.step,
+                data.actions().get(i, k),
+                p.mean[k],
+                p.variance[k]
+            );
+        }
+    }
+}

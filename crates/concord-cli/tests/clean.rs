@@ -1,0 +1,152 @@
+//! `concord clean` round trip on the Obstacle2D fixture: the output differs from the input
+//! exactly at the rows `OUT.changes.csv` lists, a second clean changes nothing, and the input
+//! is never overwritten.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use concord_data::io::{ReadOptions, read};
+use serde_json::Value;
+
+fn fixture(path: &str) -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(path);
+    p.to_str().unwrap().to_owned()
+}
+
+/// The action columns' real range, and which state each action moves.
+const SETTINGS: [&str; 6] = [
+    "--continuous",
+    "a_x=-1,1",
+    "--continuous",
+    "a_y=-1,1",
+    "--velocity",
+    "a_x=x,a_y=y",
+];
+
+fn clean(input: &str, output: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
+        .arg("clean")
+        .arg(input)
+        .arg("-o")
+        .arg(output)
+        .args(SETTINGS)
+        .args(extra)
+        .output()
+        .expect("run concord");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// `(row, dimension name)` of every line of a changes CSV.
+fn listed_changes(path: &Path) -> HashSet<(usize, String)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("row,trajectory,dimension,old,new,cluster")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[2].to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn output_differs_from_input_exactly_at_the_listed_rows_and_a_second_pass_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixture("obstacle2d_demos.csv");
+    let out = dir.path().join("clean.csv");
+    let (code, stdout, stderr) = clean(&input, &out, &["--json"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let summary: Value = serde_json::from_str(&stdout).unwrap();
+    let changes = listed_changes(&dir.path().join("clean.changes.csv"));
+    assert!(!changes.is_empty());
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("clean.report.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(report["changes"].as_array().unwrap().len(), changes.len());
+
+    // The lateral conflicts below the obstacle are almost all resolved.
+    let lateral = &summary["before_after"]["dimensions"][0];
+    assert_eq!(lateral["name"], "a_x");
+    let (before, after) = (
+        lateral["pairs_before"].as_u64().unwrap(),
+        lateral["remaining"].as_u64().unwrap(),
+    );
+    assert!(
+        before > 50 && after * 10 < before,
+        "pairs {before} -> {after}"
+    );
+
+    let options = ReadOptions::default();
+    let original = read(&input, &options).unwrap();
+    let cleaned = read(&out, &options).unwrap();
+    assert_eq!(cleaned.states(), original.states());
+    assert_eq!(cleaned.trajectory(), original.trajectory());
+    let mut differing = HashSet::new();
+    for r in 0..original.len() {
+        for (k, name) in original.action_names().iter().enumerate() {
+            if original.actions().get(r, k) != cleaned.actions().get(r, k) {
+                differing.insert((original.original_row()[r], name.clone()));
+            }
+        }
+    }
+    assert_eq!(differing, changes);
+
+    let again = dir.path().join("again.csv");
+    let (code, _, stderr) = clean(out.to_str().unwrap(), &again, &[]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(listed_changes(&dir.path().join("again.changes.csv")).is_empty());
+}
+
+#[test]
+fn iterative_mode_reports_every_pass() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, stdout, stderr) = clean(
+        &fixture("obstacle2d_demos.csv"),
+        &dir.path().join("it.json"),
+        &["--iterative", "--detector", "cva", "--json"],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let summary: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(summary["passes"].as_array().unwrap().len(), 20);
+    // Written in the format the extension names.
+    let data = read(dir.path().join("it.json"), &ReadOptions::default()).unwrap();
+    assert_eq!(data.len(), 1027);
+}
+
+#[test]
+fn refuses_to_overwrite_its_input_and_rejects_bad_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("demos.csv");
+    std::fs::copy(fixture("obstacle2d_demos.csv"), &input).unwrap();
+    let before = std::fs::read(&input).unwrap();
+    let (code, _, stderr) = clean(input.to_str().unwrap(), &input, &["--detector", "cva"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+
+    let out = dir.path().join("out.csv");
+    for bad in [
+        &["--threshold", "1.5"][..],
+        &["--threshold", "high"],
+        &["--mf", "0"],
+        &["--radius=-1"],
+    ] {
+        let (code, _, stderr) = clean(input.to_str().unwrap(), &out, bad);
+        assert_eq!(code, Some(2), "{bad:?}: {stderr}");
+        assert!(stderr.starts_with("concord: error:"), "{stderr}");
+    }
+    let (code, _, stderr) = clean(input.to_str().unwrap(), &out, &["--detector", "classifier"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("discrete"), "{stderr}");
+}

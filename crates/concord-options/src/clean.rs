@@ -1,0 +1,397 @@
+//! The algorithm (SPEC §7 steps 1-6) over one whole dataset.
+
+use std::collections::VecDeque;
+
+use concord_cluster::{KdTree, dbscan};
+use concord_data::progress::Progress;
+use concord_data::{ActionDim, Dataset, Matrix, Normaliser};
+
+use crate::label::{self, Verdict, on_rejected_side};
+use crate::report::{
+    Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats,
+};
+use crate::score::{DetectorState, resolve_threshold, scores};
+use crate::{Coupling, OptionClassConfig, OptionsError};
+
+/// Bins of a continuous dimension's histogram in the report.
+const HISTOGRAM_BINS: usize = 10;
+
+/// A corrected dataset and the report of how it was corrected.
+#[derive(Clone, Debug)]
+pub struct Cleaned {
+    /// The input with every option class relabelled; rows, states and metadata unchanged.
+    pub data: Dataset,
+    /// What was found and changed.
+    pub report: CorrectionReport,
+}
+
+/// Runs the Option Class step once over `data` (single-run mode).
+///
+/// Deterministic for a given `config.seed`, and independent of the row order: rows are
+/// processed in the order of their original row numbers.
+pub fn option_classes(
+    data: &Dataset,
+    config: &OptionClassConfig,
+    progress: &dyn Progress,
+) -> Result<Cleaned, OptionsError> {
+    clean_with(data, config, &mut DetectorState::default(), false, progress)
+}
+
+pub(crate) fn clean_with(
+    data: &Dataset,
+    config: &OptionClassConfig,
+    state: &mut DetectorState,
+    warm: bool,
+    progress: &dyn Progress,
+) -> Result<Cleaned, OptionsError> {
+    config.validate()?;
+    let order = canonical_order(data);
+    let sorted = data.select_rows(&order)?;
+    let mut report = CorrectionReport {
+        rows: data.len(),
+        detector: config.detector.name().to_owned(),
+        mean_nn_distance: 0.0,
+        eps: 0.0,
+        channels: Vec::new(),
+        classes: Vec::new(),
+        changes: Vec::new(),
+    };
+    if data.len() < config.min_cluster {
+        return Ok(Cleaned {
+            data: data.clone(),
+            report,
+        });
+    }
+    let scores = scores(
+        &sorted,
+        &config.detector,
+        config.coupling,
+        config.seed,
+        state,
+        warm,
+        progress,
+    )?;
+    let states = Normaliser::fit(sorted.states())?.apply(sorted.states())?;
+    let tree = KdTree::new(&states)?;
+    report.mean_nn_distance = tree.mean_nn_distance()?;
+    report.eps = report.mean_nn_distance * config.mf;
+    let channels: Vec<Vec<usize>> = match config.coupling {
+        Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
+        Coupling::CoDependent => vec![(0..data.action_dim()).collect()],
+    };
+    let mut actions = sorted.actions().clone();
+    for (c, dims) in channels.iter().enumerate() {
+        let channel = Channel {
+            data: &sorted,
+            states: &states,
+            tree: &tree,
+            scores: scores.normalised.column(c).collect(),
+            strength: scores.strength.column(c).collect(),
+            dims,
+            index: c,
+            eps: report.eps,
+            config,
+        };
+        let summary = channel.run(&mut actions, &mut report)?;
+        report.channels.push(summary);
+    }
+    // Back from the canonical order to the caller's.
+    let mut restored = Matrix::zeros(data.len(), data.action_dim());
+    for (pos, &row) in order.iter().enumerate() {
+        restored.row_mut(row).copy_from_slice(actions.row(pos));
+    }
+    for class in &mut report.classes {
+        let mut pairs: Vec<(usize, usize)> = class
+            .rows
+            .iter()
+            .map(|&p| order[p])
+            .zip(class.original_rows.iter().copied())
+            .collect();
+        pairs.sort_unstable();
+        (class.rows, class.original_rows) = pairs.into_iter().unzip();
+    }
+    for change in &mut report.changes {
+        change.row = order[change.row];
+    }
+    report.changes.sort_by_key(|c| (c.row, c.dimension));
+    Ok(Cleaned {
+        data: data.with_actions(restored)?,
+        report,
+    })
+}
+
+/// Positions sorted by original row number (then position): the order every step sees.
+fn canonical_order(data: &Dataset) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..data.len()).collect();
+    order.sort_by_key(|&i| (data.original_row()[i], i));
+    order
+}
+
+/// One channel (an action dimension, or the joint action) of one pass.
+struct Channel<'a> {
+    data: &'a Dataset,
+    states: &'a Matrix,
+    tree: &'a KdTree,
+    scores: Vec<f64>,
+    strength: Vec<f64>,
+    dims: &'a [usize],
+    index: usize,
+    eps: f64,
+    config: &'a OptionClassConfig,
+}
+
+impl Channel<'_> {
+    fn run(
+        &self,
+        actions: &mut Matrix,
+        report: &mut CorrectionReport,
+    ) -> Result<ChannelSummary, OptionsError> {
+        let names: Vec<String> = self
+            .dims
+            .iter()
+            .map(|&k| self.data.action_names()[k].clone())
+            .collect();
+        let mut summary = ChannelSummary {
+            dimensions: names.clone(),
+            threshold: resolve_threshold(self.config.threshold, &self.scores),
+            selected: 0,
+            hysteresis_added: 0,
+            clusters: 0,
+            classes: 0,
+            changed: 0,
+        };
+        let Some(t) = summary.threshold else {
+            return Ok(summary);
+        };
+        let floor = self.config.min_strength;
+        // Hysteresis lowers the floor with the threshold: a conflict's fringe is weaker than
+        // its core on both scales.
+        let passes =
+            |i: usize, fraction: f64| self.scores[i] >= t * fraction && self.strength[i] >= floor * fraction;
+        let seeds: Vec<usize> = (0..self.scores.len()).filter(|&i| passes(i, 1.0)).collect();
+        summary.selected = seeds.len();
+        let hysteresis = self.config.growth.hysteresis;
+        let selected = self.flood(seeds, |j| passes(j, hysteresis))?;
+        summary.hysteresis_added = selected.len() - summary.selected;
+        if selected.len() < self.config.min_cluster {
+            return Ok(summary);
+        }
+        let clustering = dbscan(
+            &self.states.select_rows(&selected),
+            self.eps,
+            self.config.min_cluster,
+        )?;
+        let clusters: Vec<Vec<usize>> = clustering
+            .clusters()
+            .into_iter()
+            .map(|c| c.into_iter().map(|i| selected[i]).collect())
+            .collect();
+        summary.clusters = clusters.len();
+
+        let mut classes: Vec<(Vec<usize>, Verdict)> = Vec::new();
+        for rows in clusters {
+            let stream = ((self.index as u64) << 32) | classes.len() as u64;
+            if let Some(verdict) = self.verdict(&rows, stream)? {
+                classes.push((rows, verdict));
+            }
+        }
+        summary.classes = classes.len();
+        let mut owner: Vec<Option<usize>> = vec![None; self.scores.len()];
+        for (c, (rows, _)) in classes.iter().enumerate() {
+            rows.iter().for_each(|&r| owner[r] = Some(c));
+        }
+        for (c, (rows, verdict)) in classes.iter().enumerate() {
+            let fringe = match (&verdict.rejected, self.config.growth.fringe) {
+                (Some(rejected), true) => self.ring(c, rows, &mut owner, |j| {
+                    on_rejected_side(&self.action_row(j), &verdict.label, rejected)
+                })?,
+                _ => Vec::new(),
+            };
+            let id = report.classes.len();
+            let before = report.changes.len();
+            for &r in rows.iter().chain(&fringe) {
+                for (&k, &new) in self.dims.iter().zip(&verdict.label) {
+                    let old = actions.get(r, k);
+                    if self.disagrees(k, old, verdict) {
+                        actions.set(r, k, new);
+                        report.changes.push(Change {
+                            row: r,
+                            original_row: self.data.original_row()[r],
+                            trajectory: self.data.trajectory()[r],
+                            dimension: k,
+                            name: self.data.action_names()[k].clone(),
+                            old,
+                            new,
+                            class: id,
+                        });
+                    }
+                }
+            }
+            summary.changed += report.changes.len() - before;
+            report
+                .classes
+                .push(self.describe(id, rows, &fringe, verdict, names.clone()));
+        }
+        Ok(summary)
+    }
+
+    /// Whether a class row's value `old` in dimension `k` must take the label. Discrete and
+    /// joint labels replace every other value. A continuous value is kept when it lies within
+    /// half the spread tolerance of the range from the label (demonstration noise around the
+    /// chosen mode is not flattened) or, when the class has a rejected mode, when it is not on
+    /// that mode's side (a third behaviour in the class, such as standing still, is not what
+    /// the conflict is about).
+    fn disagrees(&self, k: usize, old: f64, verdict: &Verdict) -> bool {
+        match (&self.data.action_space().dims()[k], &verdict.rejected) {
+            (ActionDim::Continuous { low, high }, rejected) if self.dims.len() == 1 => {
+                let label = verdict.label[0];
+                (old - label).abs() > 0.5 * self.config.spread_tolerance * (high - low)
+                    && rejected
+                        .as_ref()
+                        .is_none_or(|r| on_rejected_side(&[old], &verdict.label, r))
+            }
+            _ => old != verdict.label[self.dims.iter().position(|&d| d == k).unwrap_or(0)],
+        }
+    }
+
+    /// The channel's actions of row `r`.
+    fn action_row(&self, r: usize) -> Vec<f64> {
+        self.dims
+            .iter()
+            .map(|&k| self.data.actions().get(r, k))
+            .collect()
+    }
+
+    fn verdict(&self, rows: &[usize], stream: u64) -> Result<Option<Verdict>, OptionsError> {
+        if let [k] = *self.dims {
+            let values: Vec<f64> = rows
+                .iter()
+                .map(|&r| self.data.actions().get(r, k))
+                .collect();
+            let dim = &self.data.action_space().dims()[k];
+            label::one_dimension(
+                &values,
+                dim,
+                self.config.selector,
+                self.config.spread_tolerance,
+                self.config.seed,
+                stream,
+            )
+        } else {
+            let action_rows: Vec<Vec<f64>> = rows.iter().map(|&r| self.action_row(r)).collect();
+            let refs: Vec<&[f64]> = action_rows.iter().map(Vec::as_slice).collect();
+            let scores: Vec<f64> = rows.iter().map(|&r| self.scores[r]).collect();
+            Ok(label::joint(&refs, &scores))
+        }
+    }
+
+    /// Rows reachable from `start` in steps of at most `eps` through rows that `admit`,
+    /// ascending.
+    fn flood(
+        &self,
+        start: Vec<usize>,
+        admit: impl Fn(usize) -> bool,
+    ) -> Result<Vec<usize>, OptionsError> {
+        let mut reached = vec![false; self.scores.len()];
+        start.iter().for_each(|&r| reached[r] = true);
+        let mut queue: VecDeque<usize> = start.into_iter().collect();
+        while let Some(r) = queue.pop_front() {
+            for n in self.tree.within(self.states.row(r), self.eps)? {
+                if !reached[n.row] && admit(n.row) {
+                    reached[n.row] = true;
+                    queue.push_back(n.row);
+                }
+            }
+        }
+        Ok((0..reached.len()).filter(|&r| reached[r]).collect())
+    }
+
+    /// The rows within `eps` of `rows` that no class owns and that `admit`, now owned by
+    /// `class`: one ring around the class, not a flood (a flood follows the rejected
+    /// alternative along whole trajectories, far past the conflict).
+    fn ring(
+        &self,
+        class: usize,
+        rows: &[usize],
+        owner: &mut [Option<usize>],
+        admit: impl Fn(usize) -> bool,
+    ) -> Result<Vec<usize>, OptionsError> {
+        let mut ring = Vec::new();
+        for &r in rows {
+            for n in self.tree.within(self.states.row(r), self.eps)? {
+                if owner[n.row].is_none() && admit(n.row) {
+                    owner[n.row] = Some(class);
+                    ring.push(n.row);
+                }
+            }
+        }
+        ring.sort_unstable();
+        Ok(ring)
+    }
+
+    fn describe(
+        &self,
+        id: usize,
+        rows: &[usize],
+        fringe: &[usize],
+        verdict: &Verdict,
+        dimensions: Vec<String>,
+    ) -> OptionClass {
+        let mut all: Vec<usize> = rows.iter().chain(fringe).copied().collect();
+        all.sort_unstable();
+        let mut trajectories: Vec<u32> = all.iter().map(|&r| self.data.trajectory()[r]).collect();
+        trajectories.sort_unstable();
+        trajectories.dedup();
+        OptionClass {
+            id,
+            dimensions,
+            original_rows: all.iter().map(|&r| self.data.original_row()[r]).collect(),
+            rows: all,
+            trajectories,
+            fringe_rows: fringe.len(),
+            histogram: self
+                .dims
+                .iter()
+                .map(|&k| {
+                    histogram(
+                        rows.iter().map(|&r| self.data.actions().get(r, k)),
+                        &self.data.action_space().dims()[k],
+                    )
+                })
+                .collect(),
+            label: verdict.label.clone(),
+            rejected: verdict.rejected.clone(),
+            reason: verdict.reason.clone(),
+            scores: ScoreStats::of(rows.iter().map(|&r| self.scores[r])),
+        }
+    }
+}
+
+/// Counts per level (discrete) or over [`HISTOGRAM_BINS`] equal bins of the range.
+fn histogram(values: impl Iterator<Item = f64> + Clone, dim: &ActionDim) -> Vec<HistogramBin> {
+    match dim {
+        ActionDim::Discrete { levels } => levels
+            .iter()
+            .map(|&l| HistogramBin {
+                low: l,
+                high: l,
+                count: values.clone().filter(|&v| v == l).count(),
+            })
+            .collect(),
+        ActionDim::Continuous { low, high } => {
+            let width = (high - low) / HISTOGRAM_BINS as f64;
+            let mut bins: Vec<HistogramBin> = (0..HISTOGRAM_BINS)
+                .map(|b| HistogramBin {
+                    low: low + b as f64 * width,
+                    high: low + (b + 1) as f64 * width,
+                    count: 0,
+                })
+                .collect();
+            for v in values {
+                let b = (((v - low) / width).floor().max(0.0) as usize).min(HISTOGRAM_BINS - 1);
+                bins[b].count += 1;
+            }
+            bins
+        }
+    }
+}

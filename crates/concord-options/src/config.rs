@@ -1,0 +1,262 @@
+//! What the Option Class step can be told: a plain struct with defaults.
+
+use concord_cluster::{Bandwidth, Kernel};
+use concord_uncertainty::Training;
+
+use crate::OptionsError;
+
+/// How rows are scored for conflict (thesis §4.2.2 and its Chapter 5.1 extensions).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Detector {
+    /// The heteroscedastic split network's predicted variance per action dimension: high
+    /// where demonstrations of the same state disagree (aleatoric uncertainty). The default.
+    SplitNet(Training),
+    /// The Conflict Value Algorithm's per-point maximum conflict (thesis §3.2.1).
+    CvaMax {
+        /// Width of the state kernel, on min-max normalised states.
+        sigma: f64,
+    },
+    /// The Conflict Value Algorithm's per-point mean conflict.
+    CvaMean {
+        /// Width of the state kernel, on min-max normalised states.
+        sigma: f64,
+    },
+    /// One minus a softmax classifier's confidence (discrete actions only).
+    Classifier(Training),
+    /// The mean of the normalised split-network scores of `seeds` networks trained with
+    /// seeds `seed, seed + 1, ...`: one unlucky initialisation no longer decides which rows
+    /// are selected (the thesis' Table 4.4 blames most of its failures on that).
+    Consensus {
+        /// The schedule of every member.
+        training: Training,
+        /// How many networks vote (at least 1).
+        seeds: usize,
+    },
+}
+
+impl Default for Detector {
+    fn default() -> Self {
+        Detector::SplitNet(Training::default())
+    }
+}
+
+impl Detector {
+    /// A short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Detector::SplitNet(_) => "split-net variance",
+            Detector::CvaMax { .. } => "CVA per-point max",
+            Detector::CvaMean { .. } => "CVA per-point mean",
+            Detector::Classifier(_) => "classifier confidence",
+            Detector::Consensus { .. } => "split-net consensus",
+        }
+    }
+}
+
+/// Which normalised scores select a row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Threshold {
+    /// `s_i >= t`, with `t` in `[0, 1]` (the thesis tunes it per dataset).
+    Fixed(f64),
+    /// Otsu's threshold on the scores' histogram: the cut that best separates the scores
+    /// into a low and a high group (maximal between-group variance). No tuning. The default.
+    Auto,
+}
+
+/// How an option class's one label is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LabelSelector {
+    /// The most frequent value (ties: the smallest value).
+    Greedy,
+    /// A value drawn with probability proportional to its frequency (seeded per class).
+    Proportional,
+    /// The highest peak of a kernel density of the class's actions (thesis Fig. 4.3). On a
+    /// discrete dimension the density is taken over its levels, so this is greedy with
+    /// neighbouring levels smoothed in.
+    KdePeak {
+        /// Kernel (cosine by default, as the thesis).
+        kernel: Kernel,
+        /// Bandwidth; `Bandwidth::Fixed(h)` is in units of the action range (`h = 0.1` is a
+        /// tenth of `high - low`).
+        bandwidth: Bandwidth,
+        /// Grid points over the action range (at least 3).
+        grid: usize,
+    },
+}
+
+impl Default for LabelSelector {
+    fn default() -> Self {
+        LabelSelector::KdePeak {
+            kernel: Kernel::Cosine,
+            bandwidth: Bandwidth::Fixed(0.1),
+            grid: 201,
+        }
+    }
+}
+
+/// Whether action dimensions are corrected one by one or as one joint label.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Coupling {
+    /// Each action dimension has its own scores, classes and labels. The default.
+    #[default]
+    Independent,
+    /// The action columns form one one-hot (or otherwise joint) discrete action: one set of
+    /// classes over the combined score, and per class one whole action row as its label, the
+    /// candidate whose rows the detector is least uncertain about.
+    CoDependent,
+}
+
+/// How far a class reaches beyond the rows the threshold selected (thesis Chapter 5.1: the
+/// selected set covers the core of a conflict region, the failures sit at its fringe).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Growth {
+    /// Hysteresis: rows scoring at least `hysteresis * t` join the selected set when they are
+    /// within `eps` of it (directly or through other such rows). `1.0` turns it off.
+    pub hysteresis: f64,
+    /// Fringe: once a class has its label, the rows within `eps` of the class whose action
+    /// sits on the side of the label's strongest rejected alternative (nearer to it than to
+    /// the label by at least half their distance) join the class and take its label; they
+    /// would otherwise keep doing the rejected alternative right next to the corrected
+    /// region. One ring only: following the alternative further runs along whole
+    /// trajectories, far past the conflict.
+    pub fringe: bool,
+}
+
+impl Default for Growth {
+    fn default() -> Self {
+        Self {
+            hysteresis: 0.5,
+            fringe: true,
+        }
+    }
+}
+
+/// Everything the Option Class step can be told. `Default` is the recommended setting.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptionClassConfig {
+    /// How rows are scored.
+    pub detector: Detector,
+    /// Which scores select a row.
+    pub threshold: Threshold,
+    /// DBSCAN's radius is `eps = d * mf`, `d` the mean nearest-neighbour distance of the
+    /// normalised states. Default 6: on trajectories that share a sampling grid `d` is far
+    /// below one step length, and the thesis' small multipliers shatter one conflict region
+    /// into fragments (measured on Obstacle2D-like data: 9/10 seeds resolved at 6, with one
+    /// region split in three at 4).
+    pub mf: f64,
+    /// The smallest option class (and DBSCAN's `min_pts`, the point itself included).
+    /// Default 3.
+    pub min_cluster: usize,
+    /// How a class's label is chosen.
+    pub selector: LabelSelector,
+    /// Rows whose score on the absolute scale (1 = two demonstrations at opposite ends of
+    /// the action range; see the crate docs) is below this are never selected, whatever the
+    /// threshold. Normalising to `[0, 1]` makes the strongest row of *every* dimension score
+    /// 1, so without a floor a dimension free of conflicts still yields classes (for example
+    /// where demonstrators start a turn one step apart). Default 0.3: above the 0.25 of an
+    /// even split between a full and a zero action, below the 1.0 of an even split between
+    /// opposite ones. `0` turns it off.
+    pub min_strength: f64,
+    /// Per dimension or joint.
+    pub coupling: Coupling,
+    /// Reach beyond the selected rows.
+    pub growth: Growth,
+    /// A cluster of continuous actions with a single density peak is still an option class
+    /// when its actions spread over more than this fraction of the action range; and a class
+    /// row whose continuous value lies within half of it from the label already agrees and
+    /// keeps its value. Default 0.25.
+    pub spread_tolerance: f64,
+    /// Warm-start the detector network from the previous pass in iterative mode. Default on.
+    pub warm_start: bool,
+    /// Seed of every random draw (network initialisation and batches, proportional labels).
+    pub seed: u64,
+}
+
+impl Default for OptionClassConfig {
+    fn default() -> Self {
+        Self {
+            detector: Detector::default(),
+            threshold: Threshold::Auto,
+            mf: 6.0,
+            min_cluster: 3,
+            min_strength: 0.3,
+            selector: LabelSelector::default(),
+            coupling: Coupling::Independent,
+            growth: Growth::default(),
+            spread_tolerance: 0.25,
+            warm_start: true,
+            seed: 0,
+        }
+    }
+}
+
+impl OptionClassConfig {
+    /// Checks every setting's domain.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        let bad = |what: String| Err(OptionsError::Config(what));
+        if let Threshold::Fixed(t) = self.threshold
+            && !(0.0..=1.0).contains(&t)
+        {
+            return bad(format!("threshold {t} is outside [0, 1]"));
+        }
+        if !(self.mf.is_finite() && self.mf > 0.0) {
+            return bad(format!("mf must be positive, got {}", self.mf));
+        }
+        if self.min_cluster < 2 {
+            return bad(format!(
+                "min_cluster must be at least 2, got {}",
+                self.min_cluster
+            ));
+        }
+        if !(self.min_strength.is_finite() && self.min_strength >= 0.0) {
+            return bad(format!(
+                "min_strength must be >= 0, got {}",
+                self.min_strength
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.growth.hysteresis) {
+            return bad(format!(
+                "hysteresis {} is outside [0, 1]",
+                self.growth.hysteresis
+            ));
+        }
+        if !(self.spread_tolerance.is_finite() && self.spread_tolerance >= 0.0) {
+            return bad(format!(
+                "spread tolerance must be >= 0, got {}",
+                self.spread_tolerance
+            ));
+        }
+        match self.detector {
+            Detector::CvaMax { sigma } | Detector::CvaMean { sigma }
+                if !(sigma.is_finite() && sigma > 0.0) =>
+            {
+                return bad(format!("sigma must be positive, got {sigma}"));
+            }
+            Detector::Consensus { seeds: 0, .. } => {
+                return bad("a consensus needs at least one seed".into());
+            }
+            Detector::SplitNet(ref t)
+            | Detector::Classifier(ref t)
+            | Detector::Consensus {
+                training: ref t, ..
+            } => {
+                t.validate()?;
+            }
+            _ => {}
+        }
+        if let LabelSelector::KdePeak {
+            bandwidth, grid, ..
+        } = self.selector
+        {
+            if grid < 3 {
+                return bad(format!("the KDE grid needs at least 3 points, got {grid}"));
+            }
+            if let Bandwidth::Fixed(h) = bandwidth
+                && !(h.is_finite() && h > 0.0)
+            {
+                return bad(format!("KDE bandwidth must be positive, got {h}"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,88 @@
+//! The Option Class algorithm (Chernova & Veloso 2008, as extended in the thesis' Chapter 4):
+//! find the clusters of conflicting demonstrations and give each one consistent label.
+//!
+//! A pass over a dataset runs six steps (SPEC §7):
+//! 1. score every row, per action dimension, with a [`Detector`] — by default the
+//!    heteroscedastic split network's predicted variance, high where demonstrations of the
+//!    same situation disagree;
+//! 2. normalise the scores to `[0, 1]` and select the rows at or above a [`Threshold`]
+//!    (Otsu's cut by default, so nothing needs tuning), plus, by hysteresis, neighbouring
+//!    rows scoring at least half of it ([`Growth`]);
+//! 3. `d` = the mean nearest-neighbour distance of the normalised states, `eps = d * mf`;
+//! 4. DBSCAN over the selected rows' states with `eps` and `min_pts = min_cluster`;
+//! 5. every cluster whose actions disagree is an option class; one label per class from a
+//!    [`LabelSelector`] (highest kernel-density peak by default; greedy or proportional for
+//!    discrete actions; the least uncertain joint action for [`Coupling::CoDependent`]),
+//!    extended to the fringe rows next to the class that still do the rejected alternative;
+//! 6. the corrected dataset and a [`CorrectionReport`] (classes, histograms, labels and why,
+//!    every changed value).
+//!
+//! [`option_classes`] runs one pass; [`IterativeCleaner`] runs one after every new trajectory
+//! with label reset and a warm-started detector. [`correction_outcome`] measures a correction
+//! with the opposing-pair metric behind the thesis' Table 4.4.
+//!
+//! ```
+//! use concord_data::{Dataset, Matrix, progress::Silent};
+//! use concord_options::{Detector, OptionClassConfig, PairRule, correction_outcome, option_classes};
+//!
+//! // Two demonstrators pass the same stretch (x in [0.4, 0.6]), one steering left (-1), the
+//! // other right (+1); elsewhere everyone agrees on going right.
+//! let mut states = Vec::new();
+//! let mut actions = Vec::new();
+//! let mut trajectory = Vec::new();
+//! for t in 0..6u32 {
+//!     for s in 0..50 {
+//!         let x = s as f64 / 49.0 + 0.002 * t as f64;
+//!         let conflicted = (0.4..0.6).contains(&x);
+//!         states.push([x]);
+//!         actions.push([if conflicted && t % 2 == 0 { -1.0 } else { 1.0 }]);
+//!         trajectory.push(t);
+//!     }
+//! }
+//! let data = Dataset::builder(Matrix::from_rows(&states)?, Matrix::from_rows(&actions)?)
+//!     .trajectory(trajectory)
+//!     .build()?;
+//! let config = OptionClassConfig { detector: Detector::CvaMax { sigma: 0.05 }, ..OptionClassConfig::default() };
+//! let cleaned = option_classes(&data, &config, &Silent)?;
+//! assert_eq!(cleaned.report.classes.len(), 1);
+//! // The label is the density's highest peak, on a grid over the action range.
+//! assert!((cleaned.report.classes[0].label[0] - 1.0).abs() < 0.01);
+//! let outcome = correction_outcome(&data, &cleaned.data, &PairRule::new(0.03, vec![Some(0)]))?;
+//! assert!(outcome.conflict_set > 0 && outcome.success);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # Cost
+//!
+//! Measured with `cargo xtask bench options` (release build, 2 cores shared with other
+//! builds, so upper bounds), Obstacle2D demonstrations, default configuration: one pass over
+//! 2,110 rows 6.7 s, over 20,626 rows 53 s (both dominated by the split network's two
+//! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.81 s with the
+//! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
+//!
+//! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
+//! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data and its
+//! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s); [`IterativeCleaner`] → [`Pass`];
+//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`],
+//! [`mean_step_length`]; [`OptionsError`].
+
+mod clean;
+mod config;
+mod error;
+mod iterative;
+mod label;
+mod metrics;
+mod report;
+mod score;
+
+pub use clean::{Cleaned, option_classes};
+/// The detector networks' shape and schedule (from `concord-uncertainty`).
+pub use concord_uncertainty::Training;
+pub use config::{Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Threshold};
+pub use error::OptionsError;
+pub use iterative::{IterativeCleaner, Pass};
+pub use label::LabelReason;
+pub use metrics::{
+    DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
+};
+pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};

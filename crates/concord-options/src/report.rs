@@ -1,0 +1,186 @@
+//! What the Option Class step did, for people (JSON) and for tools (the changes as CSV).
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::LabelReason;
+
+/// Everything one pass found and changed. Row numbers are the input file's (the dataset's
+/// original row index); positions in the dataset are the `row` fields of [`Change`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CorrectionReport {
+    /// Rows in the dataset.
+    pub rows: usize,
+    /// The detector that scored the rows.
+    pub detector: String,
+    /// Mean nearest-neighbour distance of the normalised states.
+    pub mean_nn_distance: f64,
+    /// DBSCAN's radius, `mean_nn_distance * mf`.
+    pub eps: f64,
+    /// One entry per channel: an action dimension, or the joint action.
+    pub channels: Vec<ChannelSummary>,
+    /// The option classes, numbered from 0 in the order they were found.
+    pub classes: Vec<OptionClass>,
+    /// Every changed value.
+    pub changes: Vec<Change>,
+}
+
+/// How one channel went.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelSummary {
+    /// The action columns of the channel (one, unless co-dependent).
+    pub dimensions: Vec<String>,
+    /// The threshold on normalised scores (`null` when nothing stood out).
+    pub threshold: Option<f64>,
+    /// Rows at or above the threshold.
+    pub selected: usize,
+    /// Rows added by hysteresis.
+    pub hysteresis_added: usize,
+    /// DBSCAN clusters among the selected rows.
+    pub clusters: usize,
+    /// Clusters that are option classes.
+    pub classes: usize,
+    /// Values changed.
+    pub changed: usize,
+}
+
+/// One option class: a cluster of conflicting rows and the label they now share.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OptionClass {
+    /// Its number in [`CorrectionReport::classes`].
+    pub id: usize,
+    /// The action columns it labels.
+    pub dimensions: Vec<String>,
+    /// Positions in the dataset of its rows, ascending (cluster rows, then fringe rows).
+    pub rows: Vec<usize>,
+    /// The input file's row numbers of the same rows, aligned with `rows`.
+    pub original_rows: Vec<usize>,
+    /// The trajectories its rows come from, ascending, without repeats.
+    pub trajectories: Vec<u32>,
+    /// How many of `rows` joined by fringe growth.
+    pub fringe_rows: usize,
+    /// The actions before correction, per dimension of the class.
+    pub histogram: Vec<Vec<HistogramBin>>,
+    /// The label, one value per dimension.
+    pub label: Vec<f64>,
+    /// The alternative the label replaced.
+    pub rejected: Option<Vec<f64>>,
+    /// Why this label.
+    pub reason: LabelReason,
+    /// The normalised scores of the cluster's rows.
+    pub scores: ScoreStats,
+}
+
+/// A histogram bin: `[low, high)` (the last bin is closed); for a discrete dimension one
+/// bin per level, `low == high`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct HistogramBin {
+    /// Lower edge (or the level).
+    pub low: f64,
+    /// Upper edge (or the level).
+    pub high: f64,
+    /// Values in the bin.
+    pub count: usize,
+}
+
+/// Minimum, mean and maximum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ScoreStats {
+    /// Lowest score.
+    pub min: f64,
+    /// Mean score.
+    pub mean: f64,
+    /// Highest score.
+    pub max: f64,
+}
+
+impl ScoreStats {
+    pub(crate) fn of(values: impl Iterator<Item = f64>) -> Self {
+        let (mut min, mut max, mut sum, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize);
+        for v in values {
+            min = min.min(v);
+            max = max.max(v);
+            sum += v;
+            n += 1;
+        }
+        Self {
+            min,
+            mean: sum / n.max(1) as f64,
+            max,
+        }
+    }
+}
+
+/// One changed value.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Change {
+    /// Position in the dataset.
+    pub row: usize,
+    /// The input file's row number.
+    pub original_row: usize,
+    /// The row's trajectory.
+    pub trajectory: u32,
+    /// Action column index.
+    pub dimension: usize,
+    /// Action column name.
+    pub name: String,
+    /// Value before.
+    pub old: f64,
+    /// Value after.
+    pub new: f64,
+    /// The option class that changed it.
+    pub class: usize,
+}
+
+impl CorrectionReport {
+    /// Values changed in action column `dimension`.
+    pub fn changed_in(&self, dimension: usize) -> usize {
+        self.changes
+            .iter()
+            .filter(|c| c.dimension == dimension)
+            .count()
+    }
+
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        // The report holds only finite numbers, strings and plain containers.
+        serde_json::to_string_pretty(self).expect("a report serialises")
+    }
+
+    /// The changes as CSV with the header `row,trajectory,dimension,old,new,cluster`, where
+    /// `row` is the input file's row number (0-based, header excluded) and `dimension` the
+    /// action column's name.
+    pub fn write_changes_csv(&self, out: &mut impl Write) -> std::io::Result<()> {
+        writeln!(out, "row,trajectory,dimension,old,new,cluster")?;
+        for c in &self.changes {
+            writeln!(
+                out,
+                "{},{},{},{},{},{}",
+                c.original_row,
+                c.trajectory,
+                csv_field(&c.name),
+                c.old,
+                c.new,
+                c.class
+            )?;
+        }
+        Ok(())
+    }
+
+    /// [`write_changes_csv`](Self::write_changes_csv) into a file.
+    pub fn save_changes_csv(&self, path: &Path) -> std::io::Result<()> {
+        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+        self.write_changes_csv(&mut file)?;
+        file.flush()
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
+}

@@ -1,0 +1,203 @@
+//! Thesis Table 4.3: behavioural cloning on the dirty demonstrations against cloning on the
+//! same demonstrations after the Option Class step, 25 rollouts each.
+//!
+//! Obstacle2D carries the claim (cleaned agents succeed, dirty ones collide); TwoGoal1D is
+//! the 1-D version, where a dirty agent still reaches a goal, only more slowly, so only the
+//! rewards are compared.
+
+use concord_data::Dataset;
+use concord_data::progress::Silent;
+use concord_envs::{
+    BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, DEFAULT_ROLLOUTS, DemonstratorConfig, Env,
+    Evaluation, Obstacle2D, Obstacle2DConfig, TwoGoal1D, TwoGoal1DConfig, behavioural_cloning,
+    conflict_rule, evaluate, generate_dataset,
+};
+use concord_options::{OptionClassConfig, correction_outcome, option_classes};
+use serde::Serialize;
+use serde_json::json;
+
+use super::{Check, Options, Reproduced};
+
+/// The seed of the 25 evaluation rollouts: the same starts for every agent, so twins are
+/// compared on identical episodes.
+const EVALUATION_SEED: u64 = 100;
+
+/// How one agent did.
+#[derive(Serialize)]
+struct Agent {
+    successes: usize,
+    collisions: usize,
+    timeouts: usize,
+    mean_reward: f64,
+}
+
+impl From<Evaluation> for Agent {
+    fn from(e: Evaluation) -> Self {
+        Self {
+            successes: e.successes,
+            collisions: e.collisions,
+            timeouts: e.timeouts,
+            mean_reward: e.mean_reward,
+        }
+    }
+}
+
+/// One dataset's twins and what the cleaning did to the data.
+#[derive(Serialize)]
+struct Row {
+    dataset_seed: u64,
+    rows: usize,
+    option_classes: usize,
+    changed_values: usize,
+    conflict_set: usize,
+    pairs_remaining: usize,
+    dirty: Agent,
+    cleaned: Agent,
+}
+
+fn twins<E: Env + Sync>(env: &E, data: &Dataset, seed: u64, bc: &BcConfig) -> Result<Row, String> {
+    let config = OptionClassConfig {
+        seed,
+        ..OptionClassConfig::default()
+    };
+    let cleaned = option_classes(data, &config, &Silent).map_err(|e| e.to_string())?;
+    let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
+    let outcome = correction_outcome(data, &cleaned.data, &rule).map_err(|e| e.to_string())?;
+    let agent = |d: &Dataset| -> Result<Agent, String> {
+        let policy = behavioural_cloning(d, bc, seed).map_err(|e| e.to_string())?;
+        let evaluation =
+            evaluate(&policy, env, DEFAULT_ROLLOUTS, EVALUATION_SEED).map_err(|e| e.to_string())?;
+        Ok(evaluation.into())
+    };
+    Ok(Row {
+        dataset_seed: seed,
+        rows: data.len(),
+        option_classes: cleaned.report.classes.len(),
+        changed_values: cleaned.report.changes.len(),
+        conflict_set: outcome.conflict_set,
+        pairs_remaining: outcome.remaining,
+        dirty: agent(data)?,
+        cleaned: agent(&cleaned.data)?,
+    })
+}
+
+fn table<E: Env + Sync>(
+    name: &str,
+    env: &E,
+    datasets: &[(u64, Dataset)],
+    bc: &BcConfig,
+) -> Result<Vec<Row>, String> {
+    datasets
+        .iter()
+        .map(|(seed, data)| {
+            let row = twins(env, data, *seed, bc)?;
+            eprintln!(
+                "  {name} set {seed}: dirty {}/{} reward {:.1}, cleaned {}/{} reward {:.1}",
+                row.dirty.successes,
+                DEFAULT_ROLLOUTS,
+                row.dirty.mean_reward,
+                row.cleaned.successes,
+                DEFAULT_ROLLOUTS,
+                row.cleaned.mean_reward
+            );
+            Ok(row)
+        })
+        .collect()
+}
+
+fn suite<F>(seeds: &[u64], record: F) -> Result<Vec<(u64, Dataset)>, String>
+where
+    F: Fn(u64) -> Result<Dataset, concord_envs::EnvError>,
+{
+    seeds
+        .iter()
+        .map(|&s| record(s).map(|d| (s, d)).map_err(|e| e.to_string()))
+        .collect()
+}
+
+/// Every cleaned mean reward above its dirty twin's: the count of such datasets.
+fn reward_wins(rows: &[Row]) -> usize {
+    rows.iter()
+        .filter(|r| r.cleaned.mean_reward > r.dirty.mean_reward)
+        .count()
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let seeds: &[u64] = if options.quick {
+        &BENCHMARK_SEEDS[..2]
+    } else {
+        &BENCHMARK_SEEDS
+    };
+    let bc = BcConfig::default();
+    let demonstrator = DemonstratorConfig::default();
+
+    let obstacle = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
+    let mixed = obstacle
+        .demonstrator(demonstrator)
+        .map_err(|e| e.to_string())?;
+    let sets = suite(seeds, |s| {
+        generate_dataset(&obstacle, &mixed, BENCHMARK_TRAJECTORIES, s)
+    })?;
+    let obstacle_rows = table("Obstacle2D", &obstacle, &sets, &bc)?;
+
+    let line = TwoGoal1D::new(TwoGoal1DConfig::default()).map_err(|e| e.to_string())?;
+    let either = line.demonstrator(demonstrator).map_err(|e| e.to_string())?;
+    let sets = suite(seeds, |s| {
+        generate_dataset(&line, &either, BENCHMARK_TRAJECTORIES, s)
+    })?;
+    let line_rows = table("TwoGoal1D", &line, &sets, &bc)?;
+
+    let n = obstacle_rows.len();
+    let min_cleaned = obstacle_rows
+        .iter()
+        .map(|r| r.cleaned.successes)
+        .min()
+        .unwrap_or(0);
+    let failures = |pick: fn(&Row) -> &Agent| -> usize {
+        obstacle_rows
+            .iter()
+            .map(|r| DEFAULT_ROLLOUTS - pick(r).successes)
+            .sum()
+    };
+    let (dirty_failures, cleaned_failures) = (failures(|r| &r.dirty), failures(|r| &r.cleaned));
+    let checks = vec![
+        Check::new(
+            "Obstacle2D: every agent cloned from cleaned data succeeds in at least 24 of 25 rollouts",
+            min_cleaned,
+            ">= 24 (fewest successes of any cleaned agent)",
+            min_cleaned >= 24,
+        ),
+        Check::new(
+            "Obstacle2D: every cleaned agent earns a higher mean reward than its dirty twin",
+            format!("{} of {n}", reward_wins(&obstacle_rows)),
+            format!("{n} of {n}"),
+            reward_wins(&obstacle_rows) == n,
+        ),
+        Check::new(
+            "Obstacle2D: the dirty agents fail clearly more often (the thesis saw up to 7 of 25)",
+            json!({ "dirty_failures": dirty_failures, "cleaned_failures": cleaned_failures }),
+            format!("dirty >= cleaned + {n} (one more failure per dataset on average)"),
+            dirty_failures >= cleaned_failures + n,
+        ),
+        Check::new(
+            "TwoGoal1D: every cleaned agent earns a higher mean reward than its dirty twin",
+            format!("{} of {n}", reward_wins(&line_rows)),
+            format!("{n} of {n}"),
+            reward_wins(&line_rows) == n,
+        ),
+    ];
+    Ok(Reproduced {
+        parameters: json!({
+            "dataset_seeds": seeds,
+            "trajectories": BENCHMARK_TRAJECTORIES,
+            "demonstrator": { "choice": "random side per trajectory, 50/50", "action_noise": demonstrator.action_noise },
+            "option_classes": "OptionClassConfig::default() with seed = dataset seed",
+            "bc": bc,
+            "bc_seed": "dataset seed",
+            "rollouts": DEFAULT_ROLLOUTS,
+            "evaluation_seed": EVALUATION_SEED,
+        }),
+        data: json!({ "obstacle2d": obstacle_rows, "twogoal1d": line_rows }),
+        checks,
+    })
+}
