@@ -2,26 +2,20 @@
 //! that names the file and, where the format has them, the line and column.
 
 use std::path::PathBuf;
-use std::process::Command;
+
+mod common;
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/bad")
-        .join(name)
+    common::fixtures().join("bad").join(name)
 }
 
 /// Runs `concord inspect` and returns (exit code, stderr).
 fn inspect(file: &str, extra: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
-        .arg("inspect")
-        .arg(fixture(file))
-        .args(extra)
-        .output()
-        .expect("run concord");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let path = fixture(file);
+    let mut args = vec!["inspect".as_ref(), path.as_os_str()];
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    let (code, _, stderr) = common::run(&args);
+    (code, stderr)
 }
 
 /// (file, extra arguments, what stderr must contain after the file's path)
@@ -106,9 +100,6 @@ fn usage_errors_exit_2() {
     let (code, stderr) = inspect("ragged.csv", &["--discrete", "vx"]);
     assert_eq!(code, Some(2));
     assert!(stderr.contains("expected COL=V1,V2"), "{stderr}");
-    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
-        .args(["inspect", "--no-such-flag"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    let (code, _, _) = common::run(&["inspect", "--no-such-flag"]);
+    assert_eq!(code, Some(2));
 }

@@ -3,18 +3,14 @@
 //! is never overwritten.
 
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::ffi::OsStr;
+use std::path::Path;
 
 use concord_data::io::{ReadOptions, read};
 use serde_json::Value;
 
-fn fixture(path: &str) -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures")
-        .join(path);
-    p.to_str().unwrap().to_owned()
-}
+mod common;
+use common::{fixture, run};
 
 /// The action columns' real range, and which state each action moves.
 const SETTINGS: [&str; 6] = [
@@ -27,20 +23,14 @@ const SETTINGS: [&str; 6] = [
 ];
 
 fn clean(input: &str, output: &Path, extra: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
-        .arg("clean")
-        .arg(input)
-        .arg("-o")
-        .arg(output)
-        .args(SETTINGS)
-        .args(extra)
-        .output()
-        .expect("run concord");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let mut args: Vec<&OsStr> = vec![
+        "clean".as_ref(),
+        input.as_ref(),
+        "-o".as_ref(),
+        output.as_os_str(),
+    ];
+    args.extend(SETTINGS.iter().chain(extra).map(OsStr::new));
+    run(&args)
 }
 
 /// `(row, dimension name)` of every line of a changes CSV.

@@ -1,29 +1,10 @@
 //! `concord conflict` on the hand-made `fixtures/conflict/steer.csv`, whose conflicts can be
 //! worked out by hand (see `fixtures/conflict/README.md`), and on bad input.
 
-use std::path::PathBuf;
-use std::process::Command;
-
 use serde_json::Value;
 
-fn fixture(path: &str) -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures")
-        .join(path);
-    p.to_str().unwrap().to_owned()
-}
-
-fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
-        .args(args)
-        .output()
-        .expect("run concord");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::{fixture, run};
 
 fn conflict_json(extra: &[&str]) -> Value {
     let file = fixture("conflict/steer.csv");

@@ -2,28 +2,13 @@
 //! variance is far higher where demonstrations contradict each other, the JSON output has
 //! the documented keys, and bad input exits with code 2.
 
-use std::path::PathBuf;
-use std::process::Command;
-
 use serde_json::Value;
 
-fn fixture() -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/uncertainty/conflict_1d.csv")
-        .display()
-        .to_string()
-}
+mod common;
+use common::run;
 
-fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
-        .args(args)
-        .output()
-        .expect("run concord");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+fn fixture() -> String {
+    common::fixture("uncertainty/conflict_1d.csv")
 }
 
 fn json(extra: &[&str]) -> Value {
