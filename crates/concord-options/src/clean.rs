@@ -166,8 +166,9 @@ impl Channel<'_> {
         let floor = self.config.min_strength;
         // Hysteresis lowers the floor with the threshold: a conflict's fringe is weaker than
         // its core on both scales.
-        let passes =
-            |i: usize, fraction: f64| self.scores[i] >= t * fraction && self.strength[i] >= floor * fraction;
+        let passes = |i: usize, fraction: f64| {
+            self.scores[i] >= t * fraction && self.strength[i] >= floor * fraction
+        };
         let seeds: Vec<usize> = (0..self.scores.len()).filter(|&i| passes(i, 1.0)).collect();
         summary.selected = seeds.len();
         let hysteresis = self.config.growth.hysteresis;
