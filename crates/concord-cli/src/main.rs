@@ -5,6 +5,7 @@
 //! concord inspect FILE [--states COLS] [--actions COLS] [--json]
 //! concord conflict FILE [--states COLS] [--actions COLS] [--sigma S] [--joint] [--top K] [--json] [--pruned TOL]
 //! concord uncertainty FILE --method split|anchored|dropout|ensemble [--epochs E] [--seed S] [--top K] [--json]
+//! concord demo [--out DIR]
 //! concord clean FILE -o OUT [--detector ue|cva|consensus|classifier] [--threshold T|auto] [--mf F]
 //!               [--select greedy|proportional|kde] [--seed S] [--iterative] [--velocity A=S,...] [--json]
 //! ```
@@ -35,6 +36,7 @@
 mod args;
 mod clean;
 mod conflict;
+mod demo;
 mod inspect;
 mod progress;
 mod uncertainty;
@@ -94,6 +96,9 @@ enum Command {
     /// Find the option classes (clusters of conflicting demonstrations), give each one
     /// label, and write the corrected dataset, its changes (CSV) and a report (JSON).
     Clean(clean::CleanArgs),
+    /// The whole pipeline on built-in Obstacle2D data: conflicts, cleaning, and behavioural
+    /// cloning on the dirty and the cleaned demonstrations, evaluated side by side.
+    Demo(demo::DemoArgs),
 }
 
 fn main() -> ExitCode {
@@ -103,6 +108,7 @@ fn main() -> ExitCode {
         Command::Conflict(args) => conflict::run(args, cli.quiet),
         Command::Uncertainty(args) => uncertainty::run(args, cli.quiet),
         Command::Clean(args) => clean::run(args, cli.quiet),
+        Command::Demo(args) => demo::run(args, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,10 @@
 //! Every reproduction writes `DIR/<name>.json` with its `parameters` (seeds included), its
 //! `data` and a `checks` array of `{claim, measured, bar, pass}`; the run fails when any
 //! check fails. Wall times go to stderr only, so the same command writes the same files.
+//!
+//! The schema, the claims and the measured tables of a full run are in
+//! `docs/reproduce.md` (full run 3 min on two shared cores; at the time of writing the
+//! Option Class bars of both tables fail there, and are reported as failing).
 
 mod table4_3;
 mod table4_4;
