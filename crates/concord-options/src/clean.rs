@@ -11,7 +11,7 @@ use crate::report::{
     Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats,
 };
 use crate::score::{DetectorState, resolve_threshold, scores};
-use crate::{Coupling, OptionClassConfig, OptionsError};
+use crate::{Coupling, OptionClassConfig, OptionsError, Replacement};
 
 /// Bins of a continuous dimension's histogram in the report.
 const HISTOGRAM_BINS: usize = 10;
@@ -79,6 +79,10 @@ pub(crate) fn clean_with(
         Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
         Coupling::CoDependent => vec![(0..data.action_dim()).collect()],
     };
+    let velocity = match config.replacement {
+        Replacement::Single => vec![None; data.action_dim()],
+        Replacement::Split => velocity_map(&sorted, &states),
+    };
     let mut actions = sorted.actions().clone();
     for (c, dims) in channels.iter().enumerate() {
         let channel = Channel {
@@ -90,6 +94,7 @@ pub(crate) fn clean_with(
             dims,
             index: c,
             eps: report.eps,
+            velocity: &velocity,
             config,
         };
         let summary = channel.run(&mut actions, &mut report)?;
@@ -137,6 +142,8 @@ struct Channel<'a> {
     dims: &'a [usize],
     index: usize,
     eps: f64,
+    /// Per action dimension, the state column it moves and the sign of that motion.
+    velocity: &'a [Option<(usize, f64)>],
     config: &'a OptionClassConfig,
 }
 
@@ -210,10 +217,31 @@ impl Channel<'_> {
             };
             let id = report.classes.len();
             let before = report.changes.len();
-            for &r in rows.iter().chain(&fringe) {
-                for (&k, &new) in self.dims.iter().zip(&verdict.label) {
+            let members: Vec<usize> = rows.iter().chain(&fringe).copied().collect();
+            let split = self.split(&members, verdict);
+            for &r in &members {
+                for (&k, &label) in self.dims.iter().zip(&verdict.label) {
                     let old = actions.get(r, k);
-                    if self.disagrees(k, old, verdict) {
+                    let (new, disagrees) = match &split {
+                        Some(split) => {
+                            let new = split.label_of(self.states.get(r, split.coordinate));
+                            // Beyond the cut the label is the rejected value and vice versa.
+                            let target = Verdict {
+                                label: vec![new],
+                                rejected: verdict.rejected.as_ref().map(|r| {
+                                    if new == label {
+                                        r.clone()
+                                    } else {
+                                        verdict.label.clone()
+                                    }
+                                }),
+                                reason: verdict.reason.clone(),
+                            };
+                            (new, self.disagrees(k, old, &target))
+                        }
+                        None => (label, self.disagrees(k, old, verdict)),
+                    };
+                    if disagrees {
                         actions.set(r, k, new);
                         report.changes.push(Change {
                             row: r,
@@ -234,6 +262,63 @@ impl Channel<'_> {
                 .push(self.describe(id, rows, &fringe, verdict, names.clone()));
         }
         Ok(summary)
+    }
+
+    /// With [`Replacement::Split`], on a single dimension that moves a state coordinate:
+    /// the cut across that coordinate where the fewest rows change, each side labelled with
+    /// the value that points away from the cut.
+    fn split(&self, members: &[usize], verdict: &Verdict) -> Option<Split> {
+        let ([k], Some(rejected)) = (self.dims, &verdict.rejected) else {
+            return None;
+        };
+        let (coordinate, sign) = self.velocity[*k]?;
+        let (label, other) = (verdict.label[0], rejected[0]);
+        // The label's own side is the one it moves towards.
+        let label_high = sign * (label - other) > 0.0;
+        let mut by_position: Vec<(f64, i32)> = members
+            .iter()
+            .map(|&r| {
+                let v = [self.data.actions().get(r, *k)];
+                let near_other = on_rejected_side(&v, &[label], &[other]);
+                let near_label = on_rejected_side(&v, &[other], &[label]);
+                let x = self.states.get(r, coordinate);
+                // +1: a row that must change if it ends on the label's side, -1: on the other.
+                (x, i32::from(near_other) - i32::from(near_label))
+            })
+            .collect();
+        by_position.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Changes with the cut before position p: the low part takes `low`, the high `high`.
+        let (low_value_sign, high_value_sign) = if label_high { (-1, 1) } else { (1, -1) };
+        let changes_at = |p: usize| -> usize {
+            let low = by_position[..p]
+                .iter()
+                .filter(|e| e.1 == low_value_sign)
+                .count();
+            let high = by_position[p..]
+                .iter()
+                .filter(|e| e.1 == high_value_sign)
+                .count();
+            low + high
+        };
+        let best = (0..=by_position.len()).min_by_key(|&p| changes_at(p))?;
+        let at = if best == 0 {
+            f64::NEG_INFINITY
+        } else if best == by_position.len() {
+            f64::INFINITY
+        } else {
+            0.5 * (by_position[best - 1].0 + by_position[best].0)
+        };
+        let (low, high) = if label_high {
+            (other, label)
+        } else {
+            (label, other)
+        };
+        Some(Split {
+            coordinate,
+            at,
+            low,
+            high,
+        })
     }
 
     /// Whether a class row's value `old` in dimension `k` must take the label. Discrete and
@@ -395,4 +480,51 @@ fn histogram(values: impl Iterator<Item = f64> + Clone, dim: &ActionDim) -> Vec<
             bins
         }
     }
+}
+
+/// A class cut across the state coordinate its action moves.
+struct Split {
+    coordinate: usize,
+    at: f64,
+    low: f64,
+    high: f64,
+}
+
+impl Split {
+    fn label_of(&self, x: f64) -> f64 {
+        if x < self.at { self.low } else { self.high }
+    }
+}
+
+/// Per action dimension, the normalised state column whose step-to-step change follows the
+/// action most closely (correlation at least 0.5 in magnitude) and the sign of that
+/// relation; `None` when no column does, or the data has no consecutive steps.
+fn velocity_map(data: &Dataset, states: &Matrix) -> Vec<Option<(usize, f64)>> {
+    let (k, n) = (data.action_dim(), data.state_dim());
+    let (mut cross, mut aa, mut dd) = (vec![0.0; k * n], vec![0.0; k], vec![0.0; n]);
+    for (_, mut rows) in data.trajectory_rows() {
+        rows.sort_by_key(|&r| data.step()[r]);
+        for w in rows.windows(2) {
+            for c in 0..n {
+                let d = states.get(w[1], c) - states.get(w[0], c);
+                dd[c] += d * d;
+                for a in 0..k {
+                    cross[a * n + c] += data.actions().get(w[0], a) * d;
+                }
+            }
+            for (a, sum) in aa.iter_mut().enumerate() {
+                *sum += data.actions().get(w[0], a).powi(2);
+            }
+        }
+    }
+    (0..k)
+        .map(|a| {
+            (0..n)
+                .filter(|&c| aa[a] > 0.0 && dd[c] > 0.0)
+                .map(|c| (c, cross[a * n + c] / (aa[a] * dd[c]).sqrt()))
+                .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+                .filter(|&(_, r)| r.abs() >= 0.5)
+                .map(|(c, r)| (c, r.signum()))
+        })
+        .collect()
 }

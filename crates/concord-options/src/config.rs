@@ -110,8 +110,9 @@ pub enum Coupling {
 /// selected set covers the core of a conflict region, the failures sit at its fringe).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Growth {
-    /// Hysteresis: rows scoring at least `hysteresis * t` join the selected set when they are
-    /// within `eps` of it (directly or through other such rows). `1.0` turns it off.
+    /// Hysteresis: rows scoring at least `hysteresis * t` (and `hysteresis * min_strength`)
+    /// join the selected set when they are within `eps` of it (directly or through other
+    /// such rows). `1.0` turns it off. Default 0.25.
     pub hysteresis: f64,
     /// Fringe: once a class has its label, the rows within `eps` of the class whose action
     /// sits on the side of the label's strongest rejected alternative (nearer to it than to
@@ -125,10 +126,27 @@ pub struct Growth {
 impl Default for Growth {
     fn default() -> Self {
         Self {
-            hysteresis: 0.5,
+            hysteresis: 0.25,
             fringe: true,
         }
     }
+}
+
+/// What a class's label replaces.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Replacement {
+    /// Every disagreeing row of the class takes the one label (the thesis).
+    Single,
+    /// Smooth replacement (thesis §5.1): when the action is the velocity of a state
+    /// coordinate (estimated from consecutive steps of the trajectories), the class is split
+    /// across that coordinate where the fewest values change, and each part takes the label
+    /// that points away from the split — the left part goes left, the right part goes right —
+    /// so nothing converges at the border. Falls back to `Single` where no coordinate follows
+    /// the action. The default: on Obstacle2D's benchmark data one label per class either
+    /// leaves converging pairs at the class border or changes the other side's sidesteps far
+    /// beyond the conflict (measured in `docs/options.md`).
+    #[default]
+    Split,
 }
 
 /// Everything the Option Class step can be told. `Default` is the recommended setting.
@@ -159,6 +177,8 @@ pub struct OptionClassConfig {
     pub min_strength: f64,
     /// Per dimension or joint.
     pub coupling: Coupling,
+    /// One label per class, or a split that follows the action's direction.
+    pub replacement: Replacement,
     /// Reach beyond the selected rows.
     pub growth: Growth,
     /// A cluster of continuous actions with a single density peak is still an option class
@@ -182,6 +202,7 @@ impl Default for OptionClassConfig {
             min_strength: 0.3,
             selector: LabelSelector::default(),
             coupling: Coupling::Independent,
+            replacement: Replacement::Split,
             growth: Growth::default(),
             spread_tolerance: 0.25,
             warm_start: true,

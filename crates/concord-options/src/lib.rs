@@ -78,7 +78,9 @@ mod score;
 pub use clean::{Cleaned, option_classes};
 /// The detector networks' shape and schedule (from `concord-uncertainty`).
 pub use concord_uncertainty::Training;
-pub use config::{Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Threshold};
+pub use config::{
+    Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Replacement, Threshold,
+};
 pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};
 pub use label::LabelReason;

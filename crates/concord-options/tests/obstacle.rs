@@ -5,8 +5,8 @@ mod common;
 
 use concord_data::progress::Silent;
 use concord_options::{
-    Detector, IterativeCleaner, OptionClassConfig, PairRule, Training, correction_outcome,
-    mean_step_length, option_classes,
+    Detector, Growth, IterativeCleaner, OptionClassConfig, PairRule, Replacement, Training,
+    correction_outcome, mean_step_length, option_classes,
 };
 
 fn rule(data: &concord_data::Dataset) -> PairRule {
@@ -50,6 +50,11 @@ fn the_cva_detector_works_too() {
     let (ok, log) = successes(|seed| OptionClassConfig {
         detector: Detector::CvaMax { sigma: 0.05 },
         mf: 4.0,
+        replacement: Replacement::Single,
+        growth: Growth {
+            hysteresis: 0.5,
+            ..Growth::default()
+        },
         seed,
         ..OptionClassConfig::default()
     });

@@ -5,13 +5,15 @@ use std::collections::HashSet;
 
 use concord_data::progress::Silent;
 use concord_data::{ActionSpace, Dataset, Matrix};
-use concord_options::{Detector, LabelSelector, OptionClassConfig, option_classes};
+use concord_options::{Detector, LabelSelector, OptionClassConfig, Replacement, option_classes};
 use proptest::prelude::*;
 
 fn cva(selector: LabelSelector) -> OptionClassConfig {
     OptionClassConfig {
         detector: Detector::CvaMax { sigma: 0.1 },
         selector,
+        // One label per class: the mode whose invariant the tests state.
+        replacement: Replacement::Single,
         ..OptionClassConfig::default()
     }
 }
