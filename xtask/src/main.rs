@@ -75,3 +75,25 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// The entries of `all` named in `names`, in that order (every entry when `names` is empty);
+/// an unknown name is an error that lists the known ones.
+fn select<'a, T>(
+    all: &'a [T],
+    names: &[String],
+    name: fn(&T) -> &'static str,
+    what: &str,
+) -> Result<Vec<&'a T>, String> {
+    if names.is_empty() {
+        return Ok(all.iter().collect());
+    }
+    names
+        .iter()
+        .map(|n| {
+            all.iter().find(|t| name(t) == n).ok_or_else(|| {
+                let known: Vec<_> = all.iter().map(name).collect();
+                format!("unknown {what} '{n}'; known: {}", known.join(", "))
+            })
+        })
+        .collect()
+}

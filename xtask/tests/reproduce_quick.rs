@@ -53,10 +53,16 @@ fn the_quick_reproduction_writes_checked_tables() {
 
     let table4_4 = read(&out, "table4_4");
     assert_eq!(table4_4["data"]["runs"].as_array().unwrap().len(), 4);
-    for c in table4_4["checks"].as_array().unwrap() {
-        for field in ["claim", "measured", "bar", "pass"] {
-            assert!(c.get(field).is_some(), "{field} missing in {c}");
-        }
-    }
+    // Every failed check in the files is reported on stdout, none is hidden.
+    let failed_in_files = [&table4_3, &table4_4]
+        .iter()
+        .flat_map(|f| f["checks"].as_array().unwrap())
+        .filter(|c| c["pass"] == false)
+        .count();
+    assert_eq!(
+        stdout.matches("[FAIL]").count(),
+        failed_in_files,
+        "{stdout}"
+    );
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -104,10 +104,7 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
     let config = config(args).map_err(usage)?;
     let data = args.data.read()?;
     let progress = progress::for_terminal(quiet);
-    let report = conflict_report(&data, &config, progress.as_ref()).map_err(|e| match e {
-        ConflictError::Data(e) => CliError::Data(e),
-        other => usage(other),
-    })?;
+    let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
     let output = Output {
         file: args.data.file.display().to_string(),
         sigma: report.sigma.get(),
@@ -148,8 +145,12 @@ fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
     })
 }
 
+/// Bad data is an input error, anything else a bad setting; both exit with code 2.
 fn usage(e: ConflictError) -> CliError {
-    CliError::Usage(e.to_string())
+    match e {
+        ConflictError::Data(e) => CliError::Data(e),
+        other => CliError::Usage(other.to_string()),
+    }
 }
 
 fn print_text(out: &Output<'_>) {

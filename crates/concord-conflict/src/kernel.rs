@@ -155,12 +155,6 @@ impl Scratch {
             joint_squares: vec![0.0; width],
         }
     }
-
-    /// Takes the pairs at `range` (tile-local columns) out of sums, maxima and top pairs.
-    fn exclude(&mut self, range: Range<usize>) {
-        self.weight[range.clone()].fill(0.0);
-        self.penalty[range].fill(BELOW);
-    }
 }
 
 /// Everything the tiles of one computation share.
@@ -212,14 +206,15 @@ impl<'a> Kernel<'a> {
             cols: Extremes::new(dims, width),
             top: vec![TopK::new(self.top_k); dims],
         };
+        // Padding is excluded for the whole tile; on a diagonal tile the excluded prefix
+        // `0..=i - c0` grows by one column per row, so one more penalty entry per row.
+        scratch.penalty[cols.len()..width].fill(BELOW);
         for i in rows.clone() {
             self.weights(i, c0, &mut scratch.weight);
-            if diagonal || width > cols.len() {
-                scratch.penalty.fill(0.0);
-                if diagonal {
-                    scratch.exclude(0..i + 1 - c0);
-                }
-                scratch.exclude(cols.len()..width);
+            scratch.weight[cols.len()..width].fill(0.0);
+            if diagonal {
+                scratch.penalty[i - c0] = BELOW;
+                scratch.weight[..=i - c0].fill(0.0);
             }
             for d in 0..dims {
                 self.conflicts(d, i, c0, &mut scratch);

@@ -194,9 +194,8 @@ impl Outcome<'_> {
         let rows = self.extremes.len();
         let others = rows.saturating_sub(1) as u64;
         let scale = self.left_out_max[d];
-        let left_out: Vec<u64> = self.evaluated.iter().map(|&e| others - e).collect();
-        let most = left_out.iter().copied().max().unwrap_or(0);
-        let all: u64 = left_out.iter().sum();
+        let most = others - self.evaluated.iter().copied().min().unwrap_or(others);
+        let all = rows as u64 * others - self.evaluated.iter().sum::<u64>();
         let any = if most > 0 { scale } else { 0.0 };
         ErrorBound {
             point_max: any,

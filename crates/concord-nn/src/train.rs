@@ -145,7 +145,6 @@ impl<T: Scalar> Trainer<T> {
             .filter(|(_, f)| !**f)
             .map(|(l, _)| l.params())
             .collect();
-        let width = net.inputs().max(net.outputs());
         Ok(Self {
             arch: net.architecture().clone(),
             state: OptimiserState::new(net.params().len()),
@@ -156,7 +155,7 @@ impl<T: Scalar> Trainer<T> {
             plan,
             ranges,
             grads: vec![T::ZERO; net.params().len()],
-            batch_x: vec![T::ZERO; config.batch_size * width],
+            batch_x: vec![T::ZERO; config.batch_size * net.inputs()],
             batch_y: Vec::new(),
             order: Vec::new(),
             best: Vec::new(),

@@ -226,20 +226,15 @@ impl Channel<'_> {
                         Some(split) => {
                             let new = split.label_of(self.states.get(r, split.coordinate));
                             // Beyond the cut the label is the rejected value and vice versa.
-                            let target = Verdict {
-                                label: vec![new],
-                                rejected: verdict.rejected.as_ref().map(|r| {
-                                    if new == label {
-                                        r.clone()
-                                    } else {
-                                        verdict.label.clone()
-                                    }
-                                }),
-                                reason: verdict.reason.clone(),
-                            };
-                            (new, self.disagrees(k, old, &target))
+                            (
+                                new,
+                                self.disagrees(k, old, &[new], Some(&[split.other_of(new)])),
+                            )
                         }
-                        None => (label, self.disagrees(k, old, verdict)),
+                        None => (
+                            label,
+                            self.disagrees(k, old, &verdict.label, verdict.rejected.as_deref()),
+                        ),
                     };
                     if disagrees {
                         actions.set(r, k, new);
@@ -287,26 +282,28 @@ impl Channel<'_> {
             })
             .collect();
         by_position.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // Changes with the cut before position p: the low part takes `low`, the high `high`.
+        // With the cut before position p the low part takes `low`, the high part `high`; a
+        // row changes when its value belongs to the other part. One pass from p = 0 (all
+        // high) upwards, cutting only between distinct positions.
         let (low_value_sign, high_value_sign) = if label_high { (-1, 1) } else { (1, -1) };
-        let changes_at = |p: usize| -> usize {
-            let low = by_position[..p]
-                .iter()
-                .filter(|e| e.1 == low_value_sign)
-                .count();
-            let high = by_position[p..]
-                .iter()
-                .filter(|e| e.1 == high_value_sign)
-                .count();
-            low + high
-        };
-        let best = (0..=by_position.len()).min_by_key(|&p| changes_at(p))?;
-        let at = if best == 0 {
-            f64::NEG_INFINITY
-        } else if best == by_position.len() {
-            f64::INFINITY
-        } else {
-            0.5 * (by_position[best - 1].0 + by_position[best].0)
+        let n = by_position.len();
+        let mut changes = by_position
+            .iter()
+            .filter(|e| e.1 == high_value_sign)
+            .count();
+        let mut best = (changes, 0);
+        for p in 1..=n {
+            let moved = by_position[p - 1].1;
+            changes = changes + usize::from(moved == low_value_sign)
+                - usize::from(moved == high_value_sign);
+            if (p == n || by_position[p - 1].0 < by_position[p].0) && changes < best.0 {
+                best = (changes, p);
+            }
+        }
+        let at = match best.1 {
+            0 => f64::NEG_INFINITY,
+            p if p == n => f64::INFINITY,
+            p => 0.5 * (by_position[p - 1].0 + by_position[p].0),
         };
         let (low, high) = if label_high {
             (other, label)
@@ -327,16 +324,13 @@ impl Channel<'_> {
     /// chosen mode is not flattened) or, when the class has a rejected mode, when it is not on
     /// that mode's side (a third behaviour in the class, such as standing still, is not what
     /// the conflict is about).
-    fn disagrees(&self, k: usize, old: f64, verdict: &Verdict) -> bool {
-        match (&self.data.action_space().dims()[k], &verdict.rejected) {
-            (ActionDim::Continuous { low, high }, rejected) if self.dims.len() == 1 => {
-                let label = verdict.label[0];
-                (old - label).abs() > 0.5 * self.config.spread_tolerance * (high - low)
-                    && rejected
-                        .as_ref()
-                        .is_none_or(|r| on_rejected_side(&[old], &verdict.label, r))
+    fn disagrees(&self, k: usize, old: f64, label: &[f64], rejected: Option<&[f64]>) -> bool {
+        match &self.data.action_space().dims()[k] {
+            ActionDim::Continuous { low, high } if self.dims.len() == 1 => {
+                (old - label[0]).abs() > 0.5 * self.config.spread_tolerance * (high - low)
+                    && rejected.is_none_or(|r| on_rejected_side(&[old], label, r))
             }
-            _ => old != verdict.label[self.dims.iter().position(|&d| d == k).unwrap_or(0)],
+            _ => old != label[self.dims.iter().position(|&d| d == k).unwrap_or(0)],
         }
     }
 
@@ -493,6 +487,15 @@ struct Split {
 impl Split {
     fn label_of(&self, x: f64) -> f64 {
         if x < self.at { self.low } else { self.high }
+    }
+
+    /// The other side's label.
+    fn other_of(&self, label: f64) -> f64 {
+        if label == self.low {
+            self.high
+        } else {
+            self.low
+        }
     }
 }
 

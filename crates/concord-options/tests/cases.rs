@@ -2,7 +2,10 @@
 
 use concord_data::progress::Silent;
 use concord_data::{ActionDim, ActionSpace, Dataset, Matrix};
-use concord_options::{Coupling, Detector, LabelSelector, OptionClassConfig, option_classes};
+use concord_options::{
+    Coupling, Detector, LabelSelector, OptionClassConfig, PairRule, Replacement,
+    correction_outcome, option_classes,
+};
 
 const CENTRES: [(f64, f64); 2] = [(0.2, 0.2), (0.8, 0.8)];
 
@@ -174,4 +177,70 @@ fn co_dependent_one_hot_labels_stay_one_hot() {
     for r in rows_near(&data, CENTRES[0]) {
         assert_eq!(cleaned.data.actions().row(r), label.as_slice());
     }
+}
+
+/// Six demonstrators cross the same stretch `x in [0.35, 0.65]`, three walking left, three
+/// walking right: every row has an opposing neighbour.
+fn crossing() -> Dataset {
+    let (mut states, mut actions, mut traj, mut steps) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for t in 0..6u32 {
+        let (start, a) = if t % 2 == 0 {
+            (0.65, -1.0)
+        } else {
+            (0.35, 1.0)
+        };
+        for s in 0..16u32 {
+            states.push([start + a * 0.02 * f64::from(s) + 0.003 * f64::from(t)]);
+            actions.push([a]);
+            traj.push(t);
+            steps.push(s);
+        }
+    }
+    Dataset::builder(
+        Matrix::from_rows(&states).unwrap(),
+        Matrix::from_rows(&actions).unwrap(),
+    )
+    .trajectory(traj)
+    .step(steps)
+    .action_space(ActionSpace::uniform_continuous(1, -1.0, 1.0).unwrap())
+    .build()
+    .unwrap()
+}
+
+#[test]
+fn split_replacement_sends_each_side_away_from_the_cut() {
+    let data = crossing();
+    let rule = PairRule::new(0.05, vec![Some(0)]);
+    let split = option_classes(&data, &cva(LabelSelector::default()), &Silent).unwrap();
+    let outcome = correction_outcome(&data, &split.data, &rule).unwrap();
+    // Nearly every opposing pair is gone, and nothing outside them changed.
+    let before = outcome.dimensions[0].pairs_before;
+    assert!(
+        before > 50 && outcome.remaining * 10 < before,
+        "{outcome:?}"
+    );
+    assert_eq!(outcome.overcorrected, 0, "{outcome:?}");
+    // Across the class, along x, the actions go from left to right once: diverging at the
+    // cut. (The pairs left sit at the class's ends, among rows it did not reach.)
+    assert_eq!(split.report.classes.len(), 1);
+    let mut by_x: Vec<(f64, f64)> = split.report.classes[0]
+        .rows
+        .iter()
+        .map(|&r| (data.states().get(r, 0), split.data.actions().get(r, 0)))
+        .collect();
+    by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let flips = by_x
+        .windows(2)
+        .filter(|w| w[0].1.signum() != w[1].1.signum())
+        .count();
+    assert_eq!(flips, 1, "{by_x:?}");
+    assert!(by_x[0].1 < 0.0 && by_x[by_x.len() - 1].1 > 0.0);
+    // One label for the whole stretch changes about half of it instead.
+    let single = OptionClassConfig {
+        replacement: Replacement::Single,
+        ..cva(LabelSelector::default())
+    };
+    let single = option_classes(&data, &single, &Silent).unwrap();
+    assert!(single.report.changes.len() > split.report.changes.len());
 }

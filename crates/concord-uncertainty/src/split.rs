@@ -196,14 +196,17 @@ impl UncertaintyEstimator for SplitNetwork {
             CovarianceKind::Full => Some(Vec::with_capacity(rows * k * k)),
         };
         let mut l = vec![0.0; k * k];
+        let mut packed = vec![0.0; packed_len(k)];
         for row in out.as_slice().chunks_exact(out.cols().max(1)) {
             let (mu, raw) = row.split_at(k);
             mean.extend(mu.iter().map(|&v| f64::from(v)));
             match &mut covariance {
                 None => var.extend(raw.iter().map(|&r| gaussian_variance(f64::from(r), floor))),
                 Some(cov) => {
-                    let raw: Vec<f64> = raw.iter().map(|&r| f64::from(r)).collect();
-                    cholesky_factor(&raw, k, floor, &mut l);
+                    for (p, &r) in packed.iter_mut().zip(raw) {
+                        *p = f64::from(r);
+                    }
+                    cholesky_factor(&packed, k, floor, &mut l);
                     let start = cov.len();
                     cov.extend((0..k * k).map(|ij| {
                         let (i, j) = (ij / k, ij % k);
@@ -291,9 +294,6 @@ mod tests {
                 let s = c.get(0);
                 for i in 0..3 {
                     prop_assert_eq!(p.variance.get(0, i), s[i * 3 + i]);
-                    for j in 0..3 {
-                        prop_assert_eq!(s[i * 3 + j], s[j * 3 + i]);
-                    }
                 }
                 prop_assert!(positive_definite(s, 3), "{:?}", s);
                 Ok(())

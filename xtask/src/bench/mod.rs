@@ -60,19 +60,7 @@ pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), 
         }
         return Ok(());
     }
-    let selected: Vec<&Bench> = if names.is_empty() {
-        BENCHES.iter().collect()
-    } else {
-        names
-            .iter()
-            .map(|n| {
-                BENCHES.iter().find(|b| b.name == n).ok_or_else(|| {
-                    let known: Vec<_> = BENCHES.iter().map(|b| b.name).collect();
-                    format!("unknown benchmark '{n}'; known: {}", known.join(", "))
-                })
-            })
-            .collect::<Result<_, _>>()?
-    };
+    let selected = crate::select(BENCHES, names, |b| b.name, "benchmark")?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let options = Options { quick };
     for b in selected {
@@ -80,11 +68,9 @@ pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), 
         let figures = (b.run)(&options)?;
         let path = out.join(format!("{}.json", b.name));
         let text = serde_json::to_string_pretty(&figures).map_err(|e| e.to_string())?;
-        std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&figures).unwrap_or_default()
-        );
+        std::fs::write(&path, format!("{text}\n"))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("{text}");
         eprintln!("bench {}: wrote {}", b.name, path.display());
     }
     Ok(())

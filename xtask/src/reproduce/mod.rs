@@ -78,18 +78,7 @@ const REPRODUCTIONS: &[Reproduction] = &[
 /// Runs the reproductions named in `only` (all when empty), writes `out/<name>.json`, and
 /// fails when a name is unknown, a file cannot be written or any check fails.
 pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
-    let selected: Vec<&Reproduction> = if only.is_empty() {
-        REPRODUCTIONS.iter().collect()
-    } else {
-        only.iter()
-            .map(|n| {
-                REPRODUCTIONS.iter().find(|r| r.name == n).ok_or_else(|| {
-                    let known: Vec<_> = REPRODUCTIONS.iter().map(|r| r.name).collect();
-                    format!("unknown reproduction '{n}'; known: {}", known.join(", "))
-                })
-            })
-            .collect::<Result<_, _>>()?
-    };
+    let selected = crate::select(REPRODUCTIONS, only, |r| r.name, "reproduction")?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let options = Options { quick };
     let mut failed = Vec::new();
