@@ -1,10 +1,10 @@
-//! `cargo xtask reproduce --quick` end to end: it writes one JSON file per table with its
-//! parameters, data and checks, and the checks that hold on the quick subset pass.
+//! `cargo xtask reproduce --quick` end to end: it writes one JSON file per reproduction
+//! with its parameters, data and checks, and the checks that hold on the quick subset pass.
 //!
-//! Not every check holds yet: with the default Option Class configuration the benchmark
-//! datasets keep a few converging pairs after cleaning, so Table 4.4's success bars and
-//! Table 4.3's "every cleaned agent >= 24/25" fail (the run then exits non-zero). This test
-//! pins the claims that do hold and checks the rest are reported, not hidden.
+//! Not every check holds: HG-DAgger's "the no-OC twin does measurably worse" fails (with
+//! the default 150-epoch clones both twins succeed; see docs/reproduce.md), and the run then
+//! exits non-zero. This test pins the claims that do hold and checks that every failing one
+//! is reported, not hidden.
 
 use std::path::Path;
 use std::process::Command;
@@ -39,26 +39,50 @@ fn the_quick_reproduction_writes_checked_tables() {
 
     let table4_3 = read(&out, "table4_3");
     assert_eq!(table4_3["quick"], true);
-    assert_eq!(table4_3["data"]["obstacle2d"].as_array().unwrap().len(), 2);
+    // Two datasets at two training budgets.
+    assert_eq!(table4_3["data"]["obstacle2d"].as_array().unwrap().len(), 4);
     assert_eq!(
         table4_3["parameters"]["dataset_seeds"],
         serde_json::json!([1, 2])
     );
     for claim in [
-        "Obstacle2D: the dirty agents fail",
-        "TwoGoal1D: every cleaned agent",
+        "Obstacle2D, 80 epochs: every agent cloned from cleaned data",
+        "Obstacle2D, 80 epochs: every cleaned agent earns",
+        "Obstacle2D, both budgets: the dirty agents fail",
+        "TwoGoal1D, both budgets: every cleaned agent",
     ] {
         assert_eq!(check(&table4_3, claim)["pass"], true, "{claim}: {table4_3}");
     }
 
     let table4_4 = read(&out, "table4_4");
     assert_eq!(table4_4["data"]["runs"].as_array().unwrap().len(), 4);
+    for claim in ["single-run Option Classes", "iterative Option Classes"] {
+        assert_eq!(check(&table4_4, claim)["pass"], true, "{claim}: {table4_4}");
+    }
+
+    let hgdagger = read(&out, "hgdagger");
+    assert_eq!(hgdagger["data"]["runs"].as_array().unwrap().len(), 2);
+    for claim in [
+        "Obstacle2D: the final novice with the Option Class step",
+        "Reach3D: the final novice with the Option Class step",
+    ] {
+        assert_eq!(check(&hgdagger, claim)["pass"], true, "{claim}: {hgdagger}");
+    }
     // Every failed check in the files is reported on stdout, none is hidden.
-    let failed_in_files = [&table4_3, &table4_4]
-        .iter()
-        .flat_map(|f| f["checks"].as_array().unwrap())
-        .filter(|c| c["pass"] == false)
-        .count();
+    let mut failed_in_files = 0;
+    for entry in std::fs::read_dir(&out).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            let file: Value =
+                serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            failed_in_files += file["checks"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|c| c["pass"] == false)
+                .count();
+        }
+    }
     assert_eq!(
         stdout.matches("[FAIL]").count(),
         failed_in_files,

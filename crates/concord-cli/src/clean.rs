@@ -31,10 +31,10 @@ use concord_options::{
     CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
     Outcome, PairRule, Threshold, correction_outcome, mean_step_length, option_classes,
 };
-use concord_uncertainty::Training;
 use serde::Serialize;
 
 use crate::args::DataArgs;
+use crate::uncertainty::training;
 use crate::{CliError, print_json, progress};
 
 /// The detector, by command-line name.
@@ -85,9 +85,9 @@ pub struct CleanArgs {
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Epochs of the detector network (per stage).
-    #[arg(long)]
-    epochs: Option<usize>,
+    /// Epochs of the detector network (per stage); default: 500 and at least 4000 steps.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    epochs: Option<u32>,
     /// Feed the trajectories one at a time, re-running on the aggregate after each (as the
     /// interactive loop does); prints the time of every pass.
     #[arg(long)]
@@ -170,11 +170,7 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
 }
 
 fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
-    let mut training = Training::default();
-    if let Some(e) = args.epochs {
-        training.epochs = e;
-        training.min_steps = 0;
-    }
+    let training = training(args.epochs, args.seed);
     let threshold = match args.threshold.as_str() {
         "auto" => Threshold::Auto,
         t => Threshold::Fixed(t.parse().map_err(|_| {
@@ -229,10 +225,16 @@ fn iterate(
         .enumerate()
         .map(|(i, &r)| (r, i))
         .collect();
+    let moved: Vec<usize> = last
+        .data
+        .original_row()
+        .iter()
+        .map(|r| position[r])
+        .collect();
     let mut actions = data.actions().clone();
-    for (i, row) in last.data.original_row().iter().enumerate() {
+    for (i, &to) in moved.iter().enumerate() {
         actions
-            .row_mut(position[row])
+            .row_mut(to)
             .copy_from_slice(last.data.actions().row(i));
     }
     let mut report = last.report;
@@ -246,6 +248,13 @@ fn iterate(
         concord_options::Cleaned {
             data: data.with_actions(actions)?,
             report,
+            scores: last.scores.reordered(&moved).map_err(options_error)?,
+            selected: last
+                .selected
+                .iter()
+                .map(|s| s.reordered(&moved))
+                .collect::<Result<_, _>>()
+                .map_err(options_error)?,
         },
         times,
     ))
@@ -302,7 +311,7 @@ fn sibling(output: &Path, suffix: &str) -> PathBuf {
     output.with_file_name(format!("{stem}.{suffix}"))
 }
 
-fn options_error(e: OptionsError) -> CliError {
+pub(crate) fn options_error(e: OptionsError) -> CliError {
     match e {
         OptionsError::Data(d) => CliError::Data(d),
         OptionsError::Config(_) | OptionsError::Unsupported(_) => CliError::Usage(e.to_string()),

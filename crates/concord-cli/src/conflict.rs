@@ -94,7 +94,7 @@ impl<'a> Dimension<'a> {
     fn new(conflict: &'a DimensionConflict) -> Self {
         Self {
             conflict,
-            max: conflict.point_max.iter().copied().fold(0.0, f64::max),
+            max: conflict.max(),
         }
     }
 }
@@ -146,7 +146,7 @@ fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
 }
 
 /// Bad data is an input error, anything else a bad setting; both exit with code 2.
-fn usage(e: ConflictError) -> CliError {
+pub(crate) fn usage(e: ConflictError) -> CliError {
     match e {
         ConflictError::Data(e) => CliError::Data(e),
         other => CliError::Usage(other.to_string()),
@@ -218,7 +218,7 @@ fn print_pairs(name: &str, pairs: &[ConflictPair]) {
 }
 
 /// Six decimals, or three significant digits for values too small to show that way.
-fn number(v: f64) -> String {
+pub(crate) fn number(v: f64) -> String {
     if v != 0.0 && v.abs() < 1e-3 {
         format!("{v:.3e}")
     } else {

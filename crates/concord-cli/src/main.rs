@@ -6,6 +6,7 @@
 //! concord conflict FILE [--states COLS] [--actions COLS] [--sigma S] [--joint] [--top K] [--json] [--pruned TOL]
 //! concord uncertainty FILE --method split|anchored|dropout|ensemble [--epochs E] [--seed S] [--top K] [--json]
 //! concord demo [--out DIR]
+//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S]
 //! concord clean FILE -o OUT [--detector ue|cva|consensus|classifier] [--threshold T|auto] [--mf F]
 //!               [--select greedy|proportional|kde] [--seed S] [--iterative] [--velocity A=S,...] [--json]
 //! ```
@@ -34,10 +35,12 @@
 //! | `problems` | array of strings | validation problems that do not stop reading (empty when none) |
 
 mod args;
+mod audit;
 mod clean;
 mod conflict;
 mod demo;
 mod inspect;
+mod output;
 mod progress;
 mod uncertainty;
 
@@ -99,6 +102,9 @@ enum Command {
     /// The whole pipeline on built-in Obstacle2D data: conflicts, cleaning, and behavioural
     /// cloning on the dirty and the cleaned demonstrations, evaluated side by side.
     Demo(demo::DemoArgs),
+    /// Conflicts, uncertainty and the option classes `clean` would form, without changing
+    /// the file: `audit.json` and an HTML page with SVG plots in `--report DIR`.
+    Audit(audit::AuditArgs),
 }
 
 fn main() -> ExitCode {
@@ -109,6 +115,7 @@ fn main() -> ExitCode {
         Command::Uncertainty(args) => uncertainty::run(args, cli.quiet),
         Command::Clean(args) => clean::run(args, cli.quiet),
         Command::Demo(args) => demo::run(args, cli.quiet),
+        Command::Audit(args) => audit::run(args, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -31,6 +31,7 @@
 
 use clap::Args;
 use concord_data::Dataset;
+use concord_data::progress::Progress;
 use concord_uncertainty::{Method, Prediction, Training, UncertaintyError};
 use serde::Serialize;
 
@@ -98,29 +99,18 @@ struct Row {
 /// Runs the command.
 pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let training = Training {
-        seed: args.seed,
-        ..match args.epochs {
-            Some(e) => Training {
-                epochs: e as usize,
-                min_steps: 0,
-                ..Training::default()
-            },
-            None => Training::default(),
-        }
-    };
-    let mut estimator = args.method.estimator(training);
     let bar = progress::for_terminal(quiet);
-    estimator
-        .fit(data.states(), data.actions(), bar.as_ref())
-        .map_err(|e| model_error(&args.data, e))?;
-    let prediction = estimator
-        .predict(data.states())
-        .map_err(|e| model_error(&args.data, e))?;
+    let (estimator, prediction) = fit_predict(
+        args.method,
+        training(args.epochs, args.seed),
+        &data,
+        &args.data,
+        bar.as_ref(),
+    )?;
     let report = Report {
         file: args.data.file.display().to_string(),
         method: args.method.as_str(),
-        estimator: estimator.name(),
+        estimator,
         seed: args.seed,
         epochs: args.epochs,
         rows: data.len(),
@@ -135,6 +125,39 @@ pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
         print_text(&report, &data, args.top);
         Ok(())
     }
+}
+
+/// The schedule of `--epochs E --seed S`: exactly `E` epochs (per stage), or the library
+/// default.
+pub(crate) fn training(epochs: Option<u32>, seed: u64) -> Training {
+    let mut training = Training {
+        seed,
+        ..Training::default()
+    };
+    if let Some(e) = epochs {
+        training.epochs = e as usize;
+        training.min_steps = 0;
+    }
+    training
+}
+
+/// Trains `method` on `data` (read from `source`) and predicts its rows: the estimator's
+/// name and the prediction.
+pub(crate) fn fit_predict(
+    method: Method,
+    training: Training,
+    data: &Dataset,
+    source: &DataArgs,
+    progress: &dyn Progress,
+) -> Result<(&'static str, Prediction), CliError> {
+    let mut estimator = method.estimator(training);
+    estimator
+        .fit(data.states(), data.actions(), progress)
+        .map_err(|e| model_error(source, e))?;
+    let prediction = estimator
+        .predict(data.states())
+        .map_err(|e| model_error(source, e))?;
+    Ok((estimator.name(), prediction))
 }
 
 /// Bad data or settings are input errors (exit 2); a failed training is not.

@@ -1,4 +1,5 @@
-//! `concord demo`: the cleaned agent beats the dirty one, and every file it names exists.
+//! `concord demo`: the cleaned agent beats the dirty one, and every file it names exists,
+//! its plots included.
 
 use serde_json::Value;
 
@@ -27,16 +28,54 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
     for name in names.split(", ") {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    // The plots: SVG documents showing the arena with its obstacle, labelled axes, the
+    // colour bar of each coloured panel and the rollouts' legend.
+    for (svg, texts) in [
+        (
+            "demonstrations.svg",
+            &[
+                "(a) dirty demonstrations",
+                "state x",
+                "state y",
+                "lateral action a_x",
+            ][..],
+        ),
+        (
+            "conflict.svg",
+            &["conflict value (a_x)", "conflict value (a_y)"][..],
+        ),
+        (
+            "rollouts.svg",
+            &["(b) trained on cleaned data", "success ("][..],
+        ),
+    ] {
+        assert!(
+            names.split(", ").any(|n| n == svg),
+            "{svg} not named in {wrote}"
+        );
+        let text = std::fs::read_to_string(out.join(svg)).unwrap();
+        assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+        for expected in texts.iter().chain(&["obstacle"]) {
+            assert!(text.contains(expected), "{svg} lacks {expected:?}");
+        }
+    }
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let (dirty, clean) = (&summary["dirty"], &summary["cleaned"]);
+    let count = |e: &Value, key: &str| {
+        e[key]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{key} is not a count: {summary}"))
+    };
+    let reward = |e: &Value| {
+        e["mean_reward"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("mean_reward is not a number: {summary}"))
+    };
     assert!(
-        clean["successes"].as_u64() >= dirty["successes"].as_u64(),
+        count(clean, "successes") >= count(dirty, "successes"),
         "{summary}"
     );
-    assert!(
-        clean["mean_reward"].as_f64() > dirty["mean_reward"].as_f64(),
-        "{summary}"
-    );
+    assert!(reward(clean) > reward(dirty), "{summary}");
     assert_eq!(summary["conflict_metric"]["remaining"], 0, "{summary}");
 }

@@ -1,6 +1,6 @@
 //! What a conflict computation is asked to do: [`ConflictConfig`] and its parts.
 
-use concord_data::Normaliser;
+use concord_data::{Dataset, Normaliser};
 use serde::{Deserialize, Serialize};
 
 use crate::ConflictError;
@@ -116,6 +116,29 @@ pub enum Normalisation {
     },
 }
 
+impl Normalisation {
+    /// Fixed bounds for `data`: its states' own minimum and maximum, and each action
+    /// column's action-space bounds, so that a disagreement is measured as a fraction of
+    /// the action's range rather than of the values that happen to occur (a forward action
+    /// that only varies by noise then does not look as conflicted as a lateral one that
+    /// goes from -1 to 1).
+    ///
+    /// # Errors
+    /// [`ConflictError::Data`] when the dataset has no rows or the bounds are not finite.
+    pub fn action_space(data: &Dataset) -> Result<Self, ConflictError> {
+        let (low, high): (Vec<f64>, Vec<f64>) = data
+            .action_space()
+            .dims()
+            .iter()
+            .map(|d| d.bounds())
+            .unzip();
+        Ok(Self::Fixed {
+            states: Normaliser::fit(data.states())?,
+            actions: Normaliser::from_bounds(low, high)?,
+        })
+    }
+}
+
 /// Everything a conflict computation can be told. `ConflictConfig::default()` is the
 /// thesis' setting: `sigma = 0.1`, per action dimension, exact.
 #[derive(Clone, Debug, PartialEq)]
@@ -146,5 +169,39 @@ impl Default for ConflictConfig {
             normalisation: Normalisation::FitData,
             max_matrix_entries: 25_000_000,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use concord_data::{ActionDim, ActionSpace, Matrix};
+
+    use super::*;
+
+    #[test]
+    fn action_space_takes_state_extremes_and_action_bounds() {
+        let data = Dataset::builder(
+            Matrix::from_rows(&[[0.0, 5.0], [2.0, 1.0]]).unwrap(),
+            Matrix::from_rows(&[[0.1], [0.2]]).unwrap(),
+        )
+        .action_space(
+            ActionSpace::new(vec![ActionDim::Continuous {
+                low: -1.0,
+                high: 1.0,
+            }])
+            .unwrap(),
+        )
+        .build()
+        .unwrap();
+        let Normalisation::Fixed { states, actions } = Normalisation::action_space(&data).unwrap()
+        else {
+            panic!("action_space gives fixed bounds");
+        };
+        assert_eq!(
+            (states.low(), states.high()),
+            (&[0.0, 1.0][..], &[2.0, 5.0][..])
+        );
+        // The action space's range, not the data's 0.1..0.2.
+        assert_eq!((actions.low(), actions.high()), (&[-1.0][..], &[1.0][..]));
     }
 }

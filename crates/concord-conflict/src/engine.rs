@@ -150,10 +150,11 @@ pub(crate) fn run(
     let mut tiles = plan.tiles().peekable();
     while tiles.peek().is_some() {
         let batch: Vec<_> = tiles.by_ref().take(BATCH).collect();
+        let floors: Vec<f64> = top.iter().map(TopK::floor).collect();
         let results: Vec<TileResult> = batch
             .par_iter()
             .map(|(rows, cols)| {
-                let result = kernel.run(rows.clone(), cols.clone());
+                let result = kernel.run(rows.clone(), cols.clone(), &floors);
                 progress.advance(1);
                 result
             })

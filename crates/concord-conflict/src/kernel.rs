@@ -167,6 +167,40 @@ pub(crate) struct Kernel<'a> {
     /// `1 / K` when the joint dimension is computed.
     joint_scale: Option<f64>,
     top_k: usize,
+    /// Always one of [`Isa::supported`]: what makes the `unsafe` calls in `run` sound.
+    isa: Isa,
+}
+
+/// The widest vector instruction set the CPU running the kernel has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Isa {
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    Baseline,
+}
+
+impl Isa {
+    /// Every variant this CPU can run, widest first; `Baseline` always.
+    fn supported() -> Vec<Self> {
+        let mut isas = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                isas.push(Self::Avx512);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                isas.push(Self::Avx2);
+            }
+        }
+        isas.push(Self::Baseline);
+        isas
+    }
+
+    fn detect() -> Self {
+        Self::supported()[0]
+    }
 }
 
 impl<'a> Kernel<'a> {
@@ -185,6 +219,7 @@ impl<'a> Kernel<'a> {
             neg_scale: -1.0 / (2.0 * s * s * columns.n_states() as f64),
             joint_scale: joint.then(|| 1.0 / columns.n_actions() as f64),
             top_k,
+            isa: Isa::detect(),
         }
     }
 
@@ -194,8 +229,48 @@ impl<'a> Kernel<'a> {
     }
 
     /// All pairs `(i, j)` with `i` in `rows` and `j` in `cols`; on a diagonal tile
-    /// (`rows == cols`) only those with `i < j`.
-    pub(crate) fn run(&self, rows: Range<usize>, cols: Range<usize>) -> TileResult {
+    /// (`rows == cols`) only those with `i < j`. The tile's top pairs of dimension `d`
+    /// start from `floors[d]` ([`TopK::with_floor`]).
+    ///
+    /// The default build targets baseline x86-64 (two `f64` lanes); on a CPU with AVX-512
+    /// or AVX2 the same code runs compiled for that vector width. Rust never fuses a
+    /// multiply and an add on its own, so every width performs the same IEEE operations in
+    /// the same order and the results are bitwise identical (tested).
+    pub(crate) fn run(&self, rows: Range<usize>, cols: Range<usize>, floors: &[f64]) -> TileResult {
+        match self.isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `self.isa` is one of `Isa::supported()`, which lists this variant only
+            // after checking that the CPU has every feature the function is compiled with.
+            #[allow(unsafe_code)]
+            Isa::Avx512 => unsafe { self.run_avx512(rows, cols, floors) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            #[allow(unsafe_code)]
+            Isa::Avx2 => unsafe { self.run_avx2(rows, cols, floors) },
+            Isa::Baseline => self.run_portable(rows, cols, floors),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn run_avx512(&self, rows: Range<usize>, cols: Range<usize>, floors: &[f64]) -> TileResult {
+        self.run_portable(rows, cols, floors)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(&self, rows: Range<usize>, cols: Range<usize>, floors: &[f64]) -> TileResult {
+        self.run_portable(rows, cols, floors)
+    }
+
+    /// [`Kernel::run`]'s body, inlined into each instruction-set variant.
+    #[inline(always)]
+    pub(crate) fn run_portable(
+        &self,
+        rows: Range<usize>,
+        cols: Range<usize>,
+        floors: &[f64],
+    ) -> TileResult {
         let c0 = cols.start;
         let width = round_up(cols.len());
         let diagonal = rows == cols;
@@ -204,7 +279,10 @@ impl<'a> Kernel<'a> {
         let mut out = TileResult {
             rows: Extremes::new(dims, rows.len()),
             cols: Extremes::new(dims, width),
-            top: vec![TopK::new(self.top_k); dims],
+            top: floors
+                .iter()
+                .map(|&floor| TopK::with_floor(self.top_k, floor))
+                .collect(),
         };
         // Padding is excluded for the whole tile; on a diagonal tile the excluded prefix
         // `0..=i - c0` grows by one column per row, so one more penalty entry per row.
@@ -370,4 +448,47 @@ const fn lane_offsets() -> [f64; LANES] {
         l += 1;
     }
     offsets
+}
+
+#[cfg(test)]
+mod tests {
+    use concord_data::Matrix;
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+
+    use super::*;
+    use crate::Normalisation;
+    use crate::layout::Normalisers;
+
+    fn random(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Matrix {
+        let values = (0..rows * cols)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        Matrix::new(rows, cols, values).unwrap()
+    }
+
+    /// `run_portable` called from here is compiled for the baseline; `run` with each
+    /// variant this CPU supports must agree with it to the bit.
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (states, actions) = (random(300, 3, &mut rng), random(300, 2, &mut rng));
+        let norms = Normalisers::for_data(&Normalisation::FitData, &states, &actions).unwrap();
+        let columns = Columns::new(&states, &actions, &norms);
+        let index: Vec<usize> = (0..300).collect();
+        let mut kernel = Kernel::new(&columns, &index, Sigma::new(0.3).unwrap(), true, 5);
+        assert_eq!(kernel.isa, Isa::supported()[0]);
+        let floors = [0.0, 0.0, 0.05];
+        for isa in Isa::supported() {
+            kernel.isa = isa;
+            for (rows, cols) in [(0..256, 0..256), (0..256, 256..300), (256..300, 256..300)] {
+                let fast = kernel.run(rows.clone(), cols.clone(), &floors);
+                let portable = kernel.run_portable(rows, cols, &floors);
+                assert_eq!(fast.rows, portable.rows, "{isa:?}");
+                assert_eq!(fast.cols, portable.cols, "{isa:?}");
+                for (a, b) in fast.top.iter().zip(&portable.top) {
+                    assert_eq!(a.sorted(), b.sorted(), "{isa:?}");
+                }
+            }
+        }
+    }
 }

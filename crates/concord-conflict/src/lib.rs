@@ -52,24 +52,24 @@
 //! # Measured
 //!
 //! `cargo xtask bench conflict` (release build, 2 rayon threads), 12 Dec 2026, on the
-//! project's shared 2-core machine while five other engineers were building (load average
-//! about 10): wall times are mostly the load, so CPU seconds (all threads) are listed too;
-//! CPU seconds / 2 estimates the wall time on an idle machine. Synthetic demonstrations:
-//! smooth random-walk trajectories of 500 steps in the unit cube, `K = 2` actions.
+//! project's 2-core machine (AVX-512, so the kernel runs its AVX-512 variant), load average
+//! about 1.3. CPU seconds are all threads together. Synthetic demonstrations: smooth
+//! random-walk trajectories of 500 steps in the unit cube, `K = 2` actions.
 //!
 //! | run | wall | CPU | note |
 //! |---|---|---|---|
-//! | naive double loop, `M = 20,000`, `N = 8` | 23.3 s | 14.0 s | one thread, C `exp`, all `M^2` ordered pairs |
-//! | tiled exact, same data, same run | 2.47 s | 2.22 s | ratio 9.4 wall, 6.3 CPU; largest relative difference `2.0e-14` |
-//! | exact, `M = 100,000`, `N = 8` | 96.5 s | 61.6 s | `5.0e9` pairs; about 31 s on an idle machine, above the 15 s goal |
-//! | pruned, `M = 1,000,000`, `N = 4`, `sigma = 0.01`, `t = 1e-3` | 213 s | 67.5 s | 1.1 % of the `5e11` pairs evaluated; bounds: `point_max` `1e-3`, `point_mean` `1.0e-3`, `matrix_mean` `9.9e-4` |
+//! | naive double loop, `M = 20,000`, `N = 8` | 11.0 s | 11.0 s | one thread, C `exp`, all `M^2` ordered pairs |
+//! | tiled exact, same data, same run | 0.61 s | 1.17 s | ratio 17.9 wall, 9.4 CPU; largest relative difference `2.0e-14` |
+//! | exact, `M = 100,000`, `N = 8` | 14.6 s | 28.1 s | `5.0e9` pairs, `3.4e8` pairs/s; goal 15 s |
+//! | pruned, `M = 1,000,000`, `N = 4`, `sigma = 0.01`, `t = 1e-3` | 18.2 s | 33.9 s | 1.1 % of the `5e11` pairs evaluated; bounds: `point_max` `1e-3`, `point_mean` `1.0e-3`, `matrix_mean` `9.9e-4`; goal 60 s |
 //!
 //! The pruned run uses `sigma = 0.01`: at the default `0.1` the cutoff radius of a `1e-3`
 //! tolerance is a third of the unit cube's side, so on data filling the cube most pairs
-//! are within it and pruning cannot skip much. The kernel is compiled for the baseline
-//! x86-64 target (SSE2, two `f64` lanes); the machine has AVX-512, so building with
-//! `-C target-cpu=native` should be faster without changing a single result (no
-//! fused multiply-add is introduced, and the lane count of every reduction is fixed).
+//! are within it and pruning cannot skip much. Instruction sets, same machine, `bench
+//! conflict --quick` (exact at `M = 10,000`): baseline x86-64 (SSE2) 2.05e8 pairs/s, AVX2
+//! (`-C target-cpu=native`, which prefers 256-bit vectors) 2.95e8, AVX-512 variant 3.26e8.
+//! Each tile's top-pair list starts from the floor of the merged list so far
+//! ([`ConflictReport`] is unchanged by it): pruned `--quick` CPU 0.65 s -> 0.54 s.
 
 mod config;
 mod engine;

@@ -51,6 +51,14 @@ pub struct DimensionConflict {
     pub error_bound: ErrorBound,
 }
 
+impl DimensionConflict {
+    /// The largest per-row conflict, `max_i point_max[i]` (0 for an empty dataset): the
+    /// most conflicting pair's value.
+    pub fn max(&self) -> f64 {
+        self.point_max.iter().copied().fold(0.0, f64::max)
+    }
+}
+
 /// One conflicting pair `i < j`, with where its rows came from.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConflictPair {
@@ -211,5 +219,33 @@ impl Outcome<'_> {
             },
             exact_above: any,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dimension(point_max: Vec<f64>) -> DimensionConflict {
+        DimensionConflict {
+            name: "a".into(),
+            matrix_mean: 0.0,
+            point_partner: vec![None; point_max.len()],
+            point_mean: vec![0.0; point_max.len()],
+            point_max,
+            top_pairs: Vec::new(),
+            error_bound: ErrorBound {
+                point_max: 0.0,
+                point_mean: 0.0,
+                matrix_mean: 0.0,
+                exact_above: 0.0,
+            },
+        }
+    }
+
+    #[test]
+    fn max_is_the_largest_point_max() {
+        assert_eq!(dimension(vec![0.2, 0.7, 0.1]).max(), 0.7);
+        assert_eq!(dimension(Vec::new()).max(), 0.0);
     }
 }

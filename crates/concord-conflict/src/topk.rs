@@ -48,15 +48,35 @@ impl Eq for Ranked {}
 #[derive(Clone, Debug)]
 pub(crate) struct TopK {
     k: usize,
+    /// Conflicts below this never enter: see [`TopK::with_floor`].
+    floor: f64,
     heap: BinaryHeap<Ranked>,
 }
 
 impl TopK {
     /// An empty list that will keep `k` pairs.
     pub(crate) fn new(k: usize) -> Self {
+        Self::with_floor(k, 0.0)
+    }
+
+    /// An empty list that refuses conflicts below `floor`. A tile starts from the floor
+    /// of the merged list so far ([`TopK::floor`]): a pair below it can never enter the
+    /// merged list (its floor only rises), so dropping it early changes nothing but the
+    /// work, while pairs equal to it still enter and ties are settled by the merge.
+    pub(crate) fn with_floor(k: usize, floor: f64) -> Self {
         Self {
             k,
+            floor,
             heap: BinaryHeap::with_capacity(k + 1),
+        }
+    }
+
+    /// The lowest conflict that could still enter: the worst kept one once the list is
+    /// full, otherwise the list's own floor.
+    pub(crate) fn floor(&self) -> f64 {
+        match self.heap.peek() {
+            Some(worst) if self.heap.len() >= self.k => worst.conflict.max(self.floor),
+            _ => self.floor,
         }
     }
 
@@ -64,6 +84,7 @@ impl TopK {
     /// makes once per row before looking at single pairs. Zero conflicts never enter.
     pub(crate) fn admits(&self, conflict: f64) -> bool {
         conflict > 0.0
+            && conflict >= self.floor
             && (self.heap.len() < self.k
                 || self
                     .heap
@@ -120,6 +141,33 @@ mod tests {
             .collect();
         assert_eq!(kept, vec![(0.9, 1, 7), (0.5, 2, 3), (0.5, 2, 9)]);
         assert!(!top.admits(0.4) && top.admits(0.5));
+    }
+
+    #[test]
+    fn a_floor_drops_only_what_could_never_enter() {
+        let pairs = [
+            (0.5, 4, 5),
+            (0.9, 7, 1),
+            (0.5, 2, 3),
+            (0.7, 2, 9),
+            (0.2, 0, 1),
+        ];
+        let mut whole = TopK::new(2);
+        for &(c, i, j) in &pairs[..2] {
+            whole.offer(Ranked::new(c, i, j));
+        }
+        assert_eq!(whole.floor(), 0.5);
+        let mut later = TopK::with_floor(2, whole.floor());
+        for &(c, i, j) in &pairs[2..] {
+            later.offer(Ranked::new(c, i, j));
+        }
+        assert_eq!(later.sorted().len(), 2, "0.2 is below the floor");
+        let mut reference = TopK::new(2);
+        for &(c, i, j) in &pairs {
+            reference.offer(Ranked::new(c, i, j));
+        }
+        whole.absorb(later);
+        assert_eq!(whole.sorted(), reference.sorted());
     }
 
     #[test]

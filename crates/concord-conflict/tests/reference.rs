@@ -92,3 +92,16 @@ fn equals_the_naive_reference_for_other_sigmas() {
         );
     }
 }
+
+/// Past 256 tiles (one merge batch) each tile's top-pair list starts from the floor of the
+/// pairs merged so far; the kept pairs must still be the naive ones. 6,000 rows are 24
+/// blocks, 300 tiles.
+#[test]
+fn top_pairs_survive_the_floor_of_later_batches() {
+    let config = ConflictConfig {
+        joint: true,
+        top_k: 25,
+        ..ConflictConfig::default()
+    };
+    check(99, 6_000, 2, 2, Shape::default(), &config);
+}

@@ -50,8 +50,11 @@ fn check_output_gradient(
     target: &[f64],
 ) -> Result<(), TestCaseError> {
     let mut grad = vec![0.0; output.len()];
-    loss.evaluate(output, cols, target, Some(&mut grad));
+    let value = loss.evaluate(output, cols, target, Some(&mut grad));
     let h = 1e-6;
+    // The difference quotient carries the rounding of `up - down` (about `eps |loss| / h`),
+    // which dominates for large losses (raw outputs up to 4 give variances near e^8).
+    let rounding = 16.0 * f64::EPSILON * value.abs() / h;
     let mut probe = output.to_vec();
     for i in 0..output.len() {
         probe[i] = output[i] + h;
@@ -61,7 +64,7 @@ fn check_output_gradient(
         probe[i] = output[i];
         let fd = (up - down) / (2.0 * h);
         prop_assert!(
-            (fd - grad[i]).abs() <= 1e-6 * grad[i].abs().max(1.0),
+            (fd - grad[i]).abs() <= 1e-6 * grad[i].abs().max(1.0) + rounding,
             "output {}: {} vs {}",
             i,
             grad[i],

@@ -10,19 +10,67 @@ use crate::label::{self, Verdict, on_rejected_side};
 use crate::report::{
     Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats,
 };
-use crate::score::{DetectorState, resolve_threshold, scores};
+use crate::score::{
+    DetectorState, RowScores, check_permutation, reorder_rows, resolve_threshold, scores,
+};
 use crate::{Coupling, OptionClassConfig, OptionsError, Replacement};
 
 /// Bins of a continuous dimension's histogram in the report.
 const HISTOGRAM_BINS: usize = 10;
 
-/// A corrected dataset and the report of how it was corrected.
+/// A corrected dataset, the report of how it was corrected, and the per-row scores and
+/// selections behind it. Row numbers here are positions in the caller's dataset.
 #[derive(Clone, Debug)]
 pub struct Cleaned {
     /// The input with every option class relabelled; rows, states and metadata unchanged.
     pub data: Dataset,
     /// What was found and changed.
     pub report: CorrectionReport,
+    /// The detector's scores, one row per input row in the input's order (all zero, without
+    /// a prediction, when the dataset has fewer rows than `min_cluster` and is not scored).
+    pub scores: RowScores,
+    /// The rows each channel selected, aligned with [`CorrectionReport::channels`] (empty
+    /// when the dataset is not scored).
+    pub selected: Vec<ChannelSelection>,
+}
+
+/// The rows one channel selected (SPEC §7 step 2), as positions in the caller's dataset,
+/// ascending. Both are empty when the channel's threshold is `None`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ChannelSelection {
+    /// Rows whose normalised score reaches the channel's threshold and whose strength reaches
+    /// `min_strength`.
+    pub seeds: Vec<usize>,
+    /// `seeds` plus the rows hysteresis added: reachable from a seed in steps of at most
+    /// `eps` through rows that reach `hysteresis` times both bars. DBSCAN clusters these.
+    pub with_hysteresis: Vec<usize>,
+}
+
+impl ChannelSelection {
+    /// The same selection with row `p` renumbered `order[p]` (see [`RowScores::reordered`]);
+    /// an error unless `order` is a permutation that covers the selected rows.
+    pub fn reordered(&self, order: &[usize]) -> Result<Self, OptionsError> {
+        check_permutation(order, order.len())?;
+        let moved = |rows: &[usize]| -> Result<Vec<usize>, OptionsError> {
+            let mut out = rows
+                .iter()
+                .map(|&p| {
+                    order.get(p).copied().ok_or_else(|| {
+                        OptionsError::Data(concord_data::DataError::Shape(format!(
+                            "selected row {p} is beyond the row order's {} rows",
+                            order.len()
+                        )))
+                    })
+                })
+                .collect::<Result<Vec<usize>, _>>()?;
+            out.sort_unstable();
+            Ok(out)
+        };
+        Ok(Self {
+            seeds: moved(&self.seeds)?,
+            with_hysteresis: moved(&self.with_hysteresis)?,
+        })
+    }
 }
 
 /// Runs the Option Class step once over `data` (single-run mode).
@@ -56,10 +104,16 @@ pub(crate) fn clean_with(
         classes: Vec::new(),
         changes: Vec::new(),
     };
+    let channels: Vec<Vec<usize>> = match config.coupling {
+        Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
+        Coupling::CoDependent => vec![(0..data.action_dim()).collect()],
+    };
     if data.len() < config.min_cluster {
         return Ok(Cleaned {
             data: data.clone(),
             report,
+            scores: RowScores::unscored(data.len(), channels.len()),
+            selected: Vec::new(),
         });
     }
     let scores = scores(
@@ -75,15 +129,12 @@ pub(crate) fn clean_with(
     let tree = KdTree::new(&states)?;
     report.mean_nn_distance = tree.mean_nn_distance()?;
     report.eps = report.mean_nn_distance * config.mf;
-    let channels: Vec<Vec<usize>> = match config.coupling {
-        Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
-        Coupling::CoDependent => vec![(0..data.action_dim()).collect()],
-    };
     let velocity = match config.replacement {
         Replacement::Single => vec![None; data.action_dim()],
         Replacement::Split => velocity_map(&sorted, &states),
     };
     let mut actions = sorted.actions().clone();
+    let mut selected = Vec::with_capacity(channels.len());
     for (c, dims) in channels.iter().enumerate() {
         let channel = Channel {
             data: &sorted,
@@ -97,13 +148,10 @@ pub(crate) fn clean_with(
             velocity: &velocity,
             config,
         };
-        let summary = channel.run(&mut actions, &mut report)?;
+        let (summary, selection) = channel.run(&mut actions, &mut report)?;
         report.channels.push(summary);
-    }
-    // Back from the canonical order to the caller's.
-    let mut restored = Matrix::zeros(data.len(), data.action_dim());
-    for (pos, &row) in order.iter().enumerate() {
-        restored.row_mut(row).copy_from_slice(actions.row(pos));
+        // Back from the canonical order to the caller's.
+        selected.push(selection.reordered(&order)?);
     }
     for class in &mut report.classes {
         let mut pairs: Vec<(usize, usize)> = class
@@ -120,8 +168,10 @@ pub(crate) fn clean_with(
     }
     report.changes.sort_by_key(|c| (c.row, c.dimension));
     Ok(Cleaned {
-        data: data.with_actions(restored)?,
+        data: data.with_actions(reorder_rows(&actions, &order))?,
         report,
+        scores: scores.reordered(&order)?,
+        selected,
     })
 }
 
@@ -152,7 +202,7 @@ impl Channel<'_> {
         &self,
         actions: &mut Matrix,
         report: &mut CorrectionReport,
-    ) -> Result<ChannelSummary, OptionsError> {
+    ) -> Result<(ChannelSummary, ChannelSelection), OptionsError> {
         let names: Vec<String> = self
             .dims
             .iter()
@@ -168,7 +218,7 @@ impl Channel<'_> {
             changed: 0,
         };
         let Some(t) = summary.threshold else {
-            return Ok(summary);
+            return Ok((summary, ChannelSelection::default()));
         };
         let floor = self.config.min_strength;
         // Hysteresis lowers the floor with the threshold: a conflict's fringe is weaker than
@@ -179,13 +229,18 @@ impl Channel<'_> {
         let seeds: Vec<usize> = (0..self.scores.len()).filter(|&i| passes(i, 1.0)).collect();
         summary.selected = seeds.len();
         let hysteresis = self.config.growth.hysteresis;
-        let selected = self.flood(seeds, |j| passes(j, hysteresis))?;
+        let selected = self.flood(&seeds, |j| passes(j, hysteresis))?;
         summary.hysteresis_added = selected.len() - summary.selected;
+        let selection = ChannelSelection {
+            seeds,
+            with_hysteresis: selected,
+        };
+        let selected = &selection.with_hysteresis;
         if selected.len() < self.config.min_cluster {
-            return Ok(summary);
+            return Ok((summary, selection));
         }
         let clustering = dbscan(
-            &self.states.select_rows(&selected),
+            &self.states.select_rows(selected),
             self.eps,
             self.config.min_cluster,
         )?;
@@ -209,16 +264,27 @@ impl Channel<'_> {
             rows.iter().for_each(|&r| owner[r] = Some(c));
         }
         for (c, (rows, verdict)) in classes.iter().enumerate() {
+            // The cut is placed by the class's own rows; the fringe is then the ring of rows
+            // that disagree with the value their side of the cut takes (without a cut: with
+            // the one label), so a row just outside the class that still does the other
+            // side's action is not left next to the corrected region.
+            let split = self.split(rows, verdict);
             let fringe = match (&verdict.rejected, self.config.growth.fringe) {
                 (Some(rejected), true) => self.ring(c, rows, &mut owner, |j| {
-                    on_rejected_side(&self.action_row(j), &verdict.label, rejected)
+                    let value = self.action_row(j);
+                    match &split {
+                        Some(split) => {
+                            let own = split.label_of(self.states.get(j, split.coordinate));
+                            on_rejected_side(&value, &[own], &[split.other_of(own)])
+                        }
+                        None => on_rejected_side(&value, &verdict.label, rejected),
+                    }
                 })?,
                 _ => Vec::new(),
             };
             let id = report.classes.len();
             let before = report.changes.len();
             let members: Vec<usize> = rows.iter().chain(&fringe).copied().collect();
-            let split = self.split(&members, verdict);
             for &r in &members {
                 for (&k, &label) in self.dims.iter().zip(&verdict.label) {
                     let old = actions.get(r, k);
@@ -256,7 +322,7 @@ impl Channel<'_> {
                 .classes
                 .push(self.describe(id, rows, &fringe, verdict, names.clone()));
         }
-        Ok(summary)
+        Ok((summary, selection))
     }
 
     /// With [`Replacement::Split`], on a single dimension that moves a state coordinate:
@@ -369,12 +435,12 @@ impl Channel<'_> {
     /// ascending.
     fn flood(
         &self,
-        start: Vec<usize>,
+        start: &[usize],
         admit: impl Fn(usize) -> bool,
     ) -> Result<Vec<usize>, OptionsError> {
         let mut reached = vec![false; self.scores.len()];
         start.iter().for_each(|&r| reached[r] = true);
-        let mut queue: VecDeque<usize> = start.into_iter().collect();
+        let mut queue: VecDeque<usize> = start.iter().copied().collect();
         while let Some(r) = queue.pop_front() {
             for n in self.tree.within(self.states.row(r), self.eps)? {
                 if !reached[n.row] && admit(n.row) {
@@ -397,8 +463,9 @@ impl Channel<'_> {
         admit: impl Fn(usize) -> bool,
     ) -> Result<Vec<usize>, OptionsError> {
         let mut ring = Vec::new();
+        let reach = self.eps * self.config.growth.fringe_reach;
         for &r in rows {
-            for n in self.tree.within(self.states.row(r), self.eps)? {
+            for n in self.tree.within(self.states.row(r), reach)? {
                 if owner[n.row].is_none() && admit(n.row) {
                     owner[n.row] = Some(class);
                     ring.push(n.row);

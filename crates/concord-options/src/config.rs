@@ -116,11 +116,18 @@ pub struct Growth {
     pub hysteresis: f64,
     /// Fringe: once a class has its label, the rows within `eps` of the class whose action
     /// sits on the side of the label's strongest rejected alternative (nearer to it than to
-    /// the label by at least half their distance) join the class and take its label; they
+    /// the label by at least half their distance; with [`Replacement::Split`], of the value
+    /// their side of the cut does not take) join the class and take its label; they
     /// would otherwise keep doing the rejected alternative right next to the corrected
     /// region. One ring only: following the alternative further runs along whole
     /// trajectories, far past the conflict.
     pub fringe: bool,
+    /// The fringe ring's radius as a multiple of `eps` (positive). Default 1.25: only rows
+    /// that still do the other alternative join, so a slightly wider ring flips nothing
+    /// that agrees. On the Obstacle2D benchmark (thesis Table 4.4, 25 runs) a ring of one
+    /// `eps` left two converging pairs at a class's corner in 3 runs (a right-going row
+    /// 1.09 `eps` from the class); 1.25 and 1.5 resolved all 25.
+    pub fringe_reach: f64,
 }
 
 impl Default for Growth {
@@ -128,9 +135,13 @@ impl Default for Growth {
         Self {
             hysteresis: 0.25,
             fringe: true,
+            fringe_reach: FRINGE_REACH,
         }
     }
 }
+
+/// [`Growth::fringe_reach`]'s default.
+const FRINGE_REACH: f64 = 1.25;
 
 /// What a class's label replaces.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -239,6 +250,12 @@ impl OptionClassConfig {
             return bad(format!(
                 "hysteresis {} is outside [0, 1]",
                 self.growth.hysteresis
+            ));
+        }
+        if !(self.growth.fringe_reach.is_finite() && self.growth.fringe_reach > 0.0) {
+            return bad(format!(
+                "fringe reach must be positive, got {}",
+                self.growth.fringe_reach
             ));
         }
         if !(self.spread_tolerance.is_finite() && self.spread_tolerance >= 0.0) {

@@ -12,7 +12,8 @@ use crate::{OptionClassConfig, OptionsError};
 /// One pass of the iterative loop.
 #[derive(Clone, Debug)]
 pub struct Pass {
-    /// The aggregate so far with its option classes relabelled: what the policy trains on.
+    /// The aggregate so far with its option classes relabelled: what the policy trains on;
+    /// its scores and selections are per row of the aggregate ([`IterativeCleaner::original`]).
     pub cleaned: Cleaned,
     /// Whether the detector continued from the previous pass' weights.
     pub warm: bool,

@@ -7,7 +7,7 @@
 //!    same situation disagree;
 //! 2. normalise the scores to `[0, 1]` and select the rows at or above a [`Threshold`]
 //!    (Otsu's cut by default, so nothing needs tuning), plus, by hysteresis, neighbouring
-//!    rows scoring at least half of it ([`Growth`]);
+//!    rows scoring at least a quarter of it ([`Growth`]);
 //! 3. `d` = the mean nearest-neighbour distance of the normalised states, `eps = d * mf`;
 //! 4. DBSCAN over the selected rows' states with `eps` and `min_pts = min_cluster`;
 //! 5. every cluster whose actions disagree is an option class; one label per class from a
@@ -15,7 +15,7 @@
 //!    discrete actions; the least uncertain joint action for [`Coupling::CoDependent`]),
 //!    extended to the fringe rows next to the class that still do the rejected alternative;
 //! 6. the corrected dataset and a [`CorrectionReport`] (classes, histograms, labels and why,
-//!    every changed value).
+//!    every changed value), with the per-row scores and the selected rows beside it.
 //!
 //! [`option_classes`] runs one pass; [`IterativeCleaner`] runs one after every new trajectory
 //! with label reset and a warm-started detector. [`correction_outcome`] measures a correction
@@ -47,6 +47,10 @@
 //! assert_eq!(cleaned.report.classes.len(), 1);
 //! // The label is the density's highest peak, on a grid over the action range.
 //! assert!((cleaned.report.classes[0].label[0] - 1.0).abs() < 0.01);
+//! // Beside the report, per row of `data`: the detector's scores and the rows selected.
+//! assert_eq!(cleaned.scores.normalised.rows(), data.len());
+//! let threshold = cleaned.report.channels[0].threshold.unwrap();
+//! assert!(cleaned.selected[0].seeds.iter().all(|&r| cleaned.scores.normalised.get(r, 0) >= threshold));
 //! let outcome = correction_outcome(&data, &cleaned.data, &PairRule::new(0.03, vec![Some(0)]))?;
 //! assert!(outcome.conflict_set > 0 && outcome.success);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -61,8 +65,11 @@
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
 //! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
-//! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data and its
-//! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s); [`IterativeCleaner`] → [`Pass`];
+//! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data, its
+//! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s, the per-row [`RowScores`] —
+//! normalised score, absolute strength, the split network's [`Prediction`] — and each
+//! channel's [`ChannelSelection`], all in the caller's row order); [`IterativeCleaner`] →
+//! [`Pass`] (its [`Cleaned`] carries the same);
 //! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`],
 //! [`mean_step_length`]; [`OptionsError`].
 
@@ -75,9 +82,10 @@ mod metrics;
 mod report;
 mod score;
 
-pub use clean::{Cleaned, option_classes};
-/// The detector networks' shape and schedule (from `concord-uncertainty`).
-pub use concord_uncertainty::Training;
+pub use clean::{ChannelSelection, Cleaned, option_classes};
+/// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
+/// networks' shape and schedule (from `concord-uncertainty`).
+pub use concord_uncertainty::{Prediction, Training};
 pub use config::{
     Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Replacement, Threshold,
 };
@@ -88,3 +96,4 @@ pub use metrics::{
     DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
 };
 pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
+pub use score::RowScores;

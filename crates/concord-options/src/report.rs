@@ -143,6 +143,26 @@ impl CorrectionReport {
             .count()
     }
 
+    /// Per row of the dataset (`rows` of them), the id of the option class of action column
+    /// `dimension` (by name) it belongs to, `None` for rows in no such class.
+    pub fn class_of(&self, dimension: &str) -> Vec<Option<usize>> {
+        let mut of = vec![None; self.rows];
+        for class in self
+            .classes
+            .iter()
+            .filter(|c| c.dimensions.iter().any(|d| d == dimension))
+        {
+            for &row in &class.rows {
+                // Rows are dataset positions, below `self.rows` in a report the pass built;
+                // `get_mut` keeps a hand-made inconsistent report from panicking.
+                if let Some(slot) = of.get_mut(row) {
+                    *slot = Some(class.id);
+                }
+            }
+        }
+        of
+    }
+
     /// Pretty JSON.
     pub fn to_json(&self) -> String {
         // The report holds only finite numbers, strings and plain containers.
@@ -182,5 +202,53 @@ fn csv_field(s: &str) -> String {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
         s.to_owned()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn class(id: usize, dimensions: &[&str], rows: Vec<usize>) -> OptionClass {
+        OptionClass {
+            id,
+            dimensions: dimensions.iter().map(|&d| d.to_owned()).collect(),
+            original_rows: rows.clone(),
+            rows,
+            trajectories: vec![0],
+            fringe_rows: 0,
+            histogram: Vec::new(),
+            label: vec![0.0; dimensions.len()],
+            rejected: None,
+            reason: LabelReason::Proportional { probability: 1.0 },
+            scores: ScoreStats {
+                min: 1.0,
+                mean: 1.0,
+                max: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn class_of_marks_the_rows_of_that_dimensions_classes() {
+        let report = CorrectionReport {
+            rows: 5,
+            detector: "test".into(),
+            mean_nn_distance: 0.1,
+            eps: 0.1,
+            channels: Vec::new(),
+            classes: vec![
+                class(0, &["a_x"], vec![0, 3]),
+                class(1, &["a_y"], vec![1]),
+                class(2, &["a_x"], vec![4]),
+            ],
+            changes: Vec::new(),
+        };
+        assert_eq!(
+            report.class_of("a_x"),
+            [Some(0), None, None, Some(0), Some(2)]
+        );
+        assert_eq!(report.class_of("a_y"), [None, Some(1), None, None, None]);
+        assert_eq!(report.class_of("other"), [None; 5]);
     }
 }

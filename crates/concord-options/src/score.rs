@@ -3,9 +3,9 @@
 
 use concord_conflict::{ConflictConfig, Normalisation, Sigma, conflict_report};
 use concord_data::progress::Progress;
-use concord_data::{Dataset, Matrix, Normaliser};
+use concord_data::{Dataset, Matrix};
 use concord_uncertainty::{
-    SoftmaxClassifier, SplitConfig, SplitNetwork, Training, UncertaintyEstimator,
+    Prediction, SoftmaxClassifier, SplitConfig, SplitNetwork, Training, UncertaintyEstimator,
 };
 
 use crate::{Coupling, Detector, OptionsError, Threshold};
@@ -18,16 +18,84 @@ pub(crate) struct DetectorState {
     classifiers: Vec<SoftmaxClassifier>,
 }
 
-/// Per-row scores, `rows x channels`: one channel per action dimension
-/// ([`Coupling::Independent`]) or one joint channel.
-pub(crate) struct Scores {
-    /// Each column min-max normalised to `[0, 1]` over the dataset (SPEC §7 step 2).
+/// The detector's per-row scores, `rows x channels`: one channel per action dimension
+/// ([`Coupling::Independent`]) or one joint channel ([`Coupling::CoDependent`]). In
+/// [`Cleaned::scores`](crate::Cleaned::scores) the rows are in the caller's order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowScores {
+    /// Each column min-max normalised to `[0, 1]` over the dataset (SPEC §7 step 2): what the
+    /// [`Threshold`] is compared with.
     pub normalised: Matrix,
     /// On an absolute scale where 1 is the strongest possible conflict (two demonstrations
-    /// at the opposite ends of the action range): the split network's variance over
-    /// `((high - low) / 2)^2`, the square of the CVA conflict (its action distance is a
-    /// fraction of the range), a classifier's `1 - confidence` over its maximum `1 - 1/C`.
+    /// at the opposite ends of the action range), what
+    /// [`OptionClassConfig::min_strength`](crate::OptionClassConfig::min_strength) is
+    /// compared with: the split network's predicted variance over `((high - low) / 2)^2`
+    /// (for [`Detector::Consensus`] the mean over its networks), the square of the CVA
+    /// conflict (its action distance is a fraction of the range), a classifier's
+    /// `1 - confidence` over its maximum `1 - 1/C`. A joint channel takes the mean over the
+    /// action dimensions.
     pub strength: Matrix,
+    /// With [`Detector::SplitNet`] or [`Detector::Consensus`], the networks' prediction
+    /// (`rows x action dimensions`, in the actions' units; a consensus averages its
+    /// networks' means and variances; no full covariances): what the split-network
+    /// `strength` is derived from. `None` for the other detectors.
+    pub prediction: Option<Prediction>,
+}
+
+impl RowScores {
+    /// All zero and without a prediction: the scores of a dataset too small to be scored.
+    pub(crate) fn unscored(rows: usize, channels: usize) -> Self {
+        Self {
+            normalised: Matrix::zeros(rows, channels),
+            strength: Matrix::zeros(rows, channels),
+            prediction: None,
+        }
+    }
+
+    /// The same scores with row `p` moved to row `order[p]`, for a caller that reorders the
+    /// pass' rows; an error unless `order` is a permutation of the rows.
+    pub fn reordered(&self, order: &[usize]) -> Result<Self, OptionsError> {
+        check_permutation(order, self.normalised.rows())?;
+        Ok(Self {
+            normalised: reorder_rows(&self.normalised, order),
+            strength: reorder_rows(&self.strength, order),
+            prediction: self.prediction.as_ref().map(|p| Prediction {
+                mean: reorder_rows(&p.mean, order),
+                variance: reorder_rows(&p.variance, order),
+                covariance: None,
+            }),
+        })
+    }
+}
+
+/// An error unless `order` holds each of `0..rows` exactly once.
+pub(crate) fn check_permutation(order: &[usize], rows: usize) -> Result<(), OptionsError> {
+    let shape = |m: String| OptionsError::Data(concord_data::DataError::Shape(m));
+    if order.len() != rows {
+        return Err(shape(format!(
+            "a row order of {} entries for {rows} rows",
+            order.len()
+        )));
+    }
+    let mut seen = vec![false; rows];
+    for &r in order {
+        if r >= rows || std::mem::replace(&mut seen[r], true) {
+            return Err(shape(format!(
+                "row {r} is out of range or repeated in the row order"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `m` with row `p` moved to row `order[p]` (`order` a permutation of `m`'s rows, checked by
+/// the caller).
+pub(crate) fn reorder_rows(m: &Matrix, order: &[usize]) -> Matrix {
+    let mut out = Matrix::zeros(m.rows(), m.cols());
+    for (p, &row) in order.iter().enumerate() {
+        out.row_mut(row).copy_from_slice(m.row(p));
+    }
+    out
 }
 
 pub(crate) fn scores(
@@ -38,8 +106,8 @@ pub(crate) fn scores(
     state: &mut DetectorState,
     warm: bool,
     progress: &dyn Progress,
-) -> Result<Scores, OptionsError> {
-    let raw = raw_scores(data, detector, coupling, seed, state, warm, progress)?;
+) -> Result<RowScores, OptionsError> {
+    let (raw, prediction) = raw_scores(data, detector, coupling, seed, state, warm, progress)?;
     let strength = match coupling {
         Coupling::CoDependent if raw.cols() > 1 => {
             let joint: Vec<f64> = raw
@@ -50,9 +118,10 @@ pub(crate) fn scores(
         }
         _ => raw,
     };
-    Ok(Scores {
+    Ok(RowScores {
         normalised: normalise_columns(&strength),
         strength,
+        prediction,
     })
 }
 
@@ -64,7 +133,7 @@ fn raw_scores(
     state: &mut DetectorState,
     warm: bool,
     progress: &dyn Progress,
-) -> Result<Matrix, OptionsError> {
+) -> Result<(Matrix, Option<Prediction>), OptionsError> {
     match detector {
         Detector::SplitNet(training) => split_scores(
             data,
@@ -79,20 +148,9 @@ fn raw_scores(
             split_scores(data, &members, seed, state, warm, progress)
         }
         Detector::CvaMax { sigma } | Detector::CvaMean { sigma } => {
-            // Actions on the action space's scale, so that a disagreement is measured as a
-            // fraction of the range, not of the values that happen to occur.
-            let (low, high): (Vec<f64>, Vec<f64>) = data
-                .action_space()
-                .dims()
-                .iter()
-                .map(|d| d.bounds())
-                .unzip();
             let config = ConflictConfig {
                 sigma: Sigma::new(*sigma)?,
-                normalisation: Normalisation::Fixed {
-                    states: Normaliser::fit(data.states())?,
-                    actions: Normaliser::from_bounds(low, high)?,
-                },
+                normalisation: Normalisation::action_space(data)?,
                 ..ConflictConfig::default()
             };
             let report = conflict_report(data, &config, progress)?;
@@ -109,16 +167,17 @@ fn raw_scores(
                     c.iter().map(|v| v * v).collect()
                 })
                 .collect();
-            Ok(from_columns(data.len(), &columns)?)
+            Ok((from_columns(data.len(), &columns)?, None))
         }
-        Detector::Classifier(training) => {
-            classifier_scores(data, training, coupling, seed, state, warm, progress)
-        }
+        Detector::Classifier(training) => Ok((
+            classifier_scores(data, training, coupling, seed, state, warm, progress)?,
+            None,
+        )),
     }
 }
 
 /// The mean, over the members, of each member's predicted variance relative to the largest
-/// possible, `((high - low) / 2)^2` per action dimension.
+/// possible, `((high - low) / 2)^2` per action dimension; and the members' mean prediction.
 fn split_scores(
     data: &Dataset,
     members: &[Training],
@@ -126,7 +185,7 @@ fn split_scores(
     state: &mut DetectorState,
     warm: bool,
     progress: &dyn Progress,
-) -> Result<Matrix, OptionsError> {
+) -> Result<(Matrix, Option<Prediction>), OptionsError> {
     if state.estimators.len() != members.len() {
         state.estimators = members
             .iter()
@@ -144,17 +203,40 @@ fn split_scores(
     }
     let (x, y) = (data.states(), data.actions());
     let mut sum = Matrix::zeros(data.len(), data.action_dim());
+    let mut mean = Matrix::zeros(data.len(), data.action_dim());
     for net in &mut state.estimators {
         if warm && net.is_fitted() {
             net.update(x, y, progress)?;
         } else {
             net.fit(x, y, progress)?;
         }
-        let variance = net.predict(x)?.variance;
-        for (s, v) in sum.as_mut_slice().iter_mut().zip(variance.as_slice()) {
+        let prediction = net.predict(x)?;
+        for (s, v) in sum
+            .as_mut_slice()
+            .iter_mut()
+            .zip(prediction.variance.as_slice())
+        {
             *s += v;
         }
+        for (s, m) in mean
+            .as_mut_slice()
+            .iter_mut()
+            .zip(prediction.mean.as_slice())
+        {
+            *s += m;
+        }
     }
+    let members_f = members.len() as f64;
+    let average = |m: &Matrix| {
+        let mut out = m.clone();
+        out.as_mut_slice().iter_mut().for_each(|v| *v /= members_f);
+        out
+    };
+    let prediction = Prediction {
+        mean: average(&mean),
+        variance: average(&sum),
+        covariance: None,
+    };
     let scale: Vec<f64> = data
         .action_space()
         .dims()
@@ -163,7 +245,7 @@ fn split_scores(
             let (lo, hi) = d.bounds();
             let half = (hi - lo) / 2.0;
             if half > 0.0 {
-                1.0 / (half * half * members.len() as f64)
+                1.0 / (half * half * members_f)
             } else {
                 0.0
             }
@@ -173,7 +255,7 @@ fn split_scores(
     for (i, s) in sum.as_mut_slice().iter_mut().enumerate() {
         *s *= scale[i % k];
     }
-    Ok(sum)
+    Ok((sum, Some(prediction)))
 }
 
 /// `1 - confidence` of softmax classifiers: one per discrete dimension, or one over the

@@ -1,20 +1,42 @@
-//! `cargo xtask reproduce`: the thesis' tables regenerated from fixed seeds, each checked
-//! against the claim the thesis makes about it (SPEC §9).
+//! `cargo xtask reproduce`: the thesis' figures and tables regenerated from fixed seeds,
+//! each checked against the claims the thesis makes about it (SPEC §9).
 //!
 //! Every reproduction writes `DIR/<name>.json` with its `parameters` (seeds included), its
-//! `data` and a `checks` array of `{claim, measured, bar, pass}`; the run fails when any
-//! check fails. Wall times go to stderr only, so the same command writes the same files.
+//! `data` and a `checks` array of `{claim, measured, bar, pass}`; a figure's data is also
+//! in that JSON and drawn to `DIR/<figure name>.svg` (each figure is named after its
+//! reproduction; a table has no SVG), and `DIR/index.html` links every reproduction that
+//! ran with its figure, its checks and its JSON (written also when a check fails or a
+//! reproduction stops with an error). Every file is written atomically. The run fails when
+//! any check fails. Wall times go to stderr only, so the same command writes the same files.
 //!
-//! The schema, the claims and the measured tables of a full run are in
-//! `docs/reproduce.md` (full run 3 min on two shared cores; at the time of writing the
-//! Option Class bars of both tables fail there, and are reported as failing).
+//! The schema, the claims and the measured results of a full run, with the checks that
+//! fail there, are in `docs/reproduce.md`.
 
+mod demo_aleatoric;
+mod fig4_11;
+mod fig4_3;
+mod fig4_5;
+mod fig4_6;
+mod fig4_7;
+mod fig4_8;
+mod fig4_9;
+mod fig_b1;
+mod fig_b2;
+mod figkit;
+mod hgdagger;
+mod oc_figures;
+mod table4_1;
+mod table4_2;
 mod table4_3;
 mod table4_4;
+mod toy1d;
+mod toy2d;
 
 use std::path::Path;
 use std::time::Instant;
 
+use concord_data::io::write_with;
+use concord_plot::{CheckRow, Figure, Link, Page, Section, missing_links};
 use serde::Serialize;
 use serde_json::{Value, json};
 
@@ -34,6 +56,15 @@ pub struct Check {
 }
 
 impl Check {
+    /// The measurement as shown on the terminal and in the index: a JSON string without
+    /// its quotes, anything else as JSON.
+    fn measured_text(&self) -> String {
+        match &self.measured {
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
+        }
+    }
+
     fn new(
         claim: impl Into<String>,
         measured: impl Into<Value>,
@@ -49,10 +80,12 @@ impl Check {
     }
 }
 
-/// What a reproduction returns: its parameters, its data and its checks.
+/// What a reproduction returns: its parameters, its data, the figure drawn from that data
+/// (for the thesis' figures; tables have none) and its checks.
 pub struct Reproduced {
     parameters: Value,
     data: Value,
+    figure: Option<Figure>,
     checks: Vec<Check>,
 }
 
@@ -73,24 +106,154 @@ const REPRODUCTIONS: &[Reproduction] = &[
         about: "Option Class success, 5 detector seeds x 5 datasets, single-run and iterative",
         run: table4_4::run,
     },
+    Reproduction {
+        name: "hgdagger",
+        about: "HG-DAgger with vs without the Option Class step, Obstacle2D and Reach3D, 25 rollouts",
+        run: hgdagger::run,
+    },
+    Reproduction {
+        name: "fig3_3",
+        about: "Fig. 3.3: anchored-ensemble and MC-dropout uncertainty away from 20 points of x sin x",
+        run: toy1d::fig3_3,
+    },
+    Reproduction {
+        name: "fig3_4",
+        about: "Fig. 3.4: a gap in the data, seen by the anchored ensemble and hardly by MC dropout",
+        run: toy1d::fig3_4,
+    },
+    Reproduction {
+        name: "fig3_5",
+        about: "Fig. 3.5: conflict values, anchored ensemble and split network on conflicting labels",
+        run: toy1d::fig3_5,
+    },
+    Reproduction {
+        name: "figA_1",
+        about: "Fig. A.1: epistemic and aleatoric uncertainty with conflicting right-most points",
+        run: toy1d::fig_a1,
+    },
+    Reproduction {
+        name: "figA_2",
+        about: "Fig. A.2: the same with displaced, non-conflicting right-most points",
+        run: toy1d::fig_a2,
+    },
+    Reproduction {
+        name: "fig3_6",
+        about: "Fig. 3.6: conflict values and aleatoric uncertainty on sparse 2-D data with a conflicting centre",
+        run: toy2d::fig3_6,
+    },
+    Reproduction {
+        name: "fig3_7",
+        about: "Fig. 3.7: TwoGoal1D demonstrations and the split network's aleatoric uncertainty",
+        run: demo_aleatoric::fig3_7,
+    },
+    Reproduction {
+        name: "fig3_8",
+        about: "Fig. 3.8: Obstacle2D demonstrations (lateral action) and the split network's aleatoric uncertainty",
+        run: demo_aleatoric::fig3_8,
+    },
+    Reproduction {
+        name: "figA_3",
+        about: "Fig. A.3: conflict values and aleatoric uncertainty on striped 2-D targets",
+        run: toy2d::fig_a3,
+    },
+    Reproduction {
+        name: "figA_4",
+        about: "Fig. A.4: conflict values and aleatoric uncertainty on chequerboard 2-D targets",
+        run: toy2d::fig_a4,
+    },
+    Reproduction {
+        name: "fig4_6",
+        about: "Fig. 4.6: Option Classes (split-network detector) on Obstacle2D's lateral action, single run",
+        run: fig4_6::run,
+    },
+    Reproduction {
+        name: "fig4_3",
+        about: "Fig. 4.3: kernel densities of the actions in each option class, with their peaks",
+        run: fig4_3::run,
+    },
+    Reproduction {
+        name: "fig4_5",
+        about: "Fig. 4.5: Option Classes (split-network detector) on TwoGoal1D, single run",
+        run: fig4_5::run,
+    },
+    Reproduction {
+        name: "fig4_7",
+        about: "Fig. 4.7: the run of Fig. 4.6 on Obstacle2D's forward action",
+        run: fig4_7::run,
+    },
+    Reproduction {
+        name: "fig4_9",
+        about: "Fig. 4.9: Option Classes with the CVA detector on Obstacle2D's lateral action",
+        run: fig4_9::run,
+    },
+    Reproduction {
+        name: "fig4_8",
+        about: "Fig. 4.8: iterative Option Classes on Obstacle2D's lateral action, one demonstration at a time",
+        run: fig4_8::run,
+    },
+    Reproduction {
+        name: "table4_1",
+        about: "Table 4.1: CVA mean and max conflict, dirty vs cleaned, lateral action, 5 Obstacle2D datasets",
+        run: table4_1::run,
+    },
+    Reproduction {
+        name: "table4_2",
+        about: "Table 4.2: the same for the forward action",
+        run: table4_2::run,
+    },
+    Reproduction {
+        name: "figB_1",
+        about: "Fig. B.1: Option Classes applied repeatedly to multi-modal Obstacle2D data (three conflict regions)",
+        run: fig_b1::run,
+    },
+    Reproduction {
+        name: "figB_2",
+        about: "Fig. B.2: the same with a high threshold (0.75), four passes: progressive correction",
+        run: fig_b2::run,
+    },
+    Reproduction {
+        name: "fig4_11",
+        about: "Fig. 4.11: Option Classes with the CVA on Reach3D, the realistic arm stand-in",
+        run: fig4_11::run,
+    },
 ];
 
-/// Runs the reproductions named in `only` (all when empty), writes `out/<name>.json`, and
-/// fails when a name is unknown, a file cannot be written or any check fails.
+/// Runs the reproductions named in `only` (all when empty), writes `out/<name>.json`, a
+/// figure's `out/<name>.svg` and `out/index.html` (linking what ran, written also when a
+/// check fails), and fails when a name is unknown, a file cannot be written or any check
+/// fails.
 pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
     let selected = crate::select(REPRODUCTIONS, only, |r| r.name, "reproduction")?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let options = Options { quick };
     let mut failed = Vec::new();
+    let mut sections = Vec::new();
     for r in selected {
         eprintln!("reproduce {}: {}", r.name, r.about);
         let start = Instant::now();
-        let result = (r.run)(&options)?;
+        let result = match (r.run)(&options) {
+            Ok(result) => result,
+            Err(e) => {
+                write_index(out, quick, sections)?;
+                let mut message = format!("{}: {e}", r.name);
+                if !failed.is_empty() {
+                    message += &format!(
+                        "\nand earlier, {} check(s) failed:\n  {}",
+                        failed.len(),
+                        failed.join("\n  ")
+                    );
+                }
+                return Err(message);
+            }
+        };
         for c in &result.checks {
             let verdict = if c.pass { "pass" } else { "FAIL" };
             println!(
                 "{} [{verdict}] {} — measured {}, bar {}",
-                r.name, c.claim, c.measured, c.bar
+                r.name,
+                c.claim,
+                c.measured_text(),
+                c.bar
             );
             if !c.pass {
                 failed.push(format!("{}: {}", r.name, c.claim));
@@ -102,11 +265,22 @@ pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
             "quick": quick,
             "parameters": result.parameters,
             "data": result.data,
+            "figure": result.figure,
             "checks": result.checks,
         });
         let path = out.join(format!("{}.json", r.name));
         let text = serde_json::to_string_pretty(&file).map_err(|e| e.to_string())?;
-        std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+        write_text(&path, &(text + "\n"))?;
+        let svg = match &result.figure {
+            Some(figure) => {
+                let svg = format!("{}.svg", figure.name);
+                let drawn = concord_plot::render_svg(figure).map_err(|e| e.to_string())?;
+                write_text(&out.join(&svg), &drawn)?;
+                Some(svg)
+            }
+            None => None,
+        };
+        sections.push(index_section(r, &result, svg));
         eprintln!(
             "reproduce {}: wrote {} in {:.1} s",
             r.name,
@@ -114,6 +288,7 @@ pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
             start.elapsed().as_secs_f64()
         );
     }
+    write_index(out, quick, sections)?;
     if failed.is_empty() {
         Ok(())
     } else {
@@ -123,4 +298,67 @@ pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
             failed.join("\n  ")
         ))
     }
+}
+
+/// The `index.html` entry of one reproduction: what it is, its figure, its checks and files.
+fn index_section(r: &Reproduction, result: &Reproduced, svg: Option<String>) -> Section {
+    let json = format!("{}.json", r.name);
+    let mut links = vec![Link {
+        label: format!("{json} (parameters, data series, checks)"),
+        href: json,
+    }];
+    if let Some(svg) = &svg {
+        links.push(Link {
+            label: svg.clone(),
+            href: svg.clone(),
+        });
+    }
+    Section {
+        heading: r.name.to_owned(),
+        text: r.about.to_owned(),
+        image: svg,
+        checks: result
+            .checks
+            .iter()
+            .map(|c| CheckRow {
+                claim: c.claim.clone(),
+                measured: c.measured_text(),
+                bar: c.bar.clone(),
+                pass: c.pass,
+            })
+            .collect(),
+        table: None,
+        links,
+    }
+}
+
+fn write_index(out: &Path, quick: bool, sections: Vec<Section>) -> Result<(), String> {
+    let page = Page {
+        title: "Concord: the thesis reproduced".to_owned(),
+        intro: format!(
+            "Written by cargo xtask reproduce{}: each section is one figure or table of the \
+             thesis, regenerated from fixed seeds, with the claims the thesis makes about it \
+             checked against the measurement. The JSON files hold the data series, the \
+             parameters and the seeds.",
+            if quick { " --quick" } else { "" }
+        ),
+        sections,
+    };
+    let missing = missing_links(out, &page);
+    if !missing.is_empty() {
+        return Err(format!(
+            "{}: the index would link missing files: {}",
+            out.display(),
+            missing.join(", ")
+        ));
+    }
+    let path = out.join("index.html");
+    write_text(&path, &page.to_html())?;
+    eprintln!("reproduce: wrote {}", path.display());
+    Ok(())
+}
+
+/// Writes `text` to `path` atomically: a reader never sees half a file.
+fn write_text(path: &Path, text: &str) -> Result<(), String> {
+    write_with(path, |w| std::io::Write::write_all(w, text.as_bytes())).map_err(|e| e.to_string())
 }

@@ -157,6 +157,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "required_rate": REQUIRED_RATE,
         }),
         data: json!({ "runs": runs, "single_successes": single_ok, "iterative_successes": iterative_ok }),
+        figure: None,
         checks,
     })
 }

@@ -1,0 +1,868 @@
+//! `concord audit`: everything Concord can tell about a demonstration file, without changing
+//! it — the conflict report, the split network's uncertainty and the option classes the
+//! Option Class step would form — as `audit.json` plus an HTML page with SVG plots.
+//!
+//! ```text
+//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S] [--quiet]
+//! ```
+//!
+//! The settings are the other commands' defaults: the Conflict Value Algorithm with `--sigma`
+//! (0.1), per action column, on min-max normalised states and with actions measured on their
+//! action space's range (`--continuous`/`--discrete`, else the data's own range, as the
+//! Option Class step's CVA detector does); the split network of `concord uncertainty --method
+//! split` (`--epochs`, `--seed`); and the Option Class step of `concord clean` (split-network
+//! detector with the same schedule and seed, automatic threshold, kernel-density labels).
+//! The network is trained once: the Option Class step's detector is that network, and the
+//! uncertainty section reports its prediction. Only for a Concord JSON file whose
+//! `original_row` is not ascending, or a file too small for the Option Class step to score,
+//! is a second network trained for the uncertainty section.
+//! Nothing is written outside `DIR`; a file in `DIR` that would replace the input is refused.
+//! `DIR` receives:
+//!
+//! | file | content |
+//! |---|---|
+//! | `audit.json` | the numbers (schema in `docs/audit.md`) |
+//! | `index.html` | the report page linking everything else (no scripts, no external files) |
+//! | `conflict.svg` | the state plane, each row coloured by its largest conflict, one panel per action column (one colour scale for all, so columns compare) |
+//! | `uncertainty.svg` | the state plane coloured by the split network's variance, one panel per action column |
+//! | `clusters.svg` | the state plane with the rows of each option class coloured by class, one panel per action column |
+//! | `histograms.svg` | per option class, the histogram of its actions with the label it would get (only when there are classes) |
+//!
+//! The state plane is the first two state columns; with a single state column it is that
+//! column against the panel's action column. `plot_axes` in the JSON names them.
+//!
+//! # `audit.json`
+//!
+//! One JSON object, stable across releases (keys may be added, never removed or renamed):
+//! `file`, `rows`, `trajectories`, `state_columns`, `action_columns`, `plot_axes`,
+//! `conflict`, `uncertainty`, `option_classes`, `points` (one entry per row) and `files`.
+//! Every key, with its type and meaning, is documented in `docs/audit.md`.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use concord_conflict::{
+    ConflictConfig, ConflictPair, ConflictReport, Normalisation, Sigma, conflict_report,
+};
+use concord_data::io::ensure_not_input;
+use concord_data::{DataError, Dataset};
+use concord_options::{
+    ChannelSummary, CorrectionReport, Detector, LabelReason, OptionClass, OptionClassConfig,
+    ScoreStats, option_classes,
+};
+use concord_plot::{
+    Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
+};
+use concord_uncertainty::{Method, Prediction};
+use serde::Serialize;
+
+use crate::args::DataArgs;
+use crate::clean::options_error;
+use crate::conflict::{number, usage as conflict_error};
+use crate::output::{write_json, write_svg, write_text};
+use crate::uncertainty::{fit_predict, training};
+use crate::{CliError, progress};
+
+/// Arguments of `concord audit`.
+#[derive(Args, Debug)]
+pub struct AuditArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Directory for audit.json, the SVG plots and index.html (created if missing; files
+    /// of an earlier audit in it are replaced).
+    #[arg(long, value_name = "DIR")]
+    report: PathBuf,
+    /// Width of the conflict's state weight exp(-delta^2 / (2 sigma^2)), in normalised RMS
+    /// state distance.
+    #[arg(long, value_name = "S", default_value_t = Sigma::DEFAULT.get())]
+    sigma: f64,
+    /// Most conflicting pairs listed per action column.
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    top: usize,
+    /// Epochs of the split network (per stage), for the uncertainty and the option classes;
+    /// default: 500 and at least 4000 steps.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    epochs: Option<u32>,
+    /// Seed of every random draw; the same seed gives the same report.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+const JSON: &str = "audit.json";
+const HTML: &str = "index.html";
+/// The figures' names; each is drawn to `<name>.svg` (see [`svg`]).
+const CONFLICT: &str = "conflict";
+const UNCERTAINTY: &str = "uncertainty";
+const CLUSTERS: &str = "clusters";
+const HISTOGRAMS: &str = "histograms";
+const FIGURES: [&str; 4] = [CONFLICT, UNCERTAINTY, CLUSTERS, HISTOGRAMS];
+
+/// The file a figure named `name` is drawn to.
+fn svg(name: &str) -> String {
+    format!("{name}.svg")
+}
+
+#[derive(Serialize)]
+struct Audit<'a> {
+    file: String,
+    rows: usize,
+    trajectories: usize,
+    state_columns: &'a [String],
+    action_columns: &'a [String],
+    plot_axes: PlotAxes<'a>,
+    conflict: ConflictSummary<'a>,
+    uncertainty: UncertaintySummary<'a>,
+    option_classes: ClassSummary<'a>,
+    points: Vec<Point>,
+    files: Files,
+}
+
+#[derive(Serialize)]
+struct PlotAxes<'a> {
+    x: &'a str,
+    y: Option<&'a str>,
+}
+
+#[derive(Serialize)]
+struct ConflictSummary<'a> {
+    sigma: f64,
+    dimensions: Vec<ConflictDimension<'a>>,
+}
+
+#[derive(Serialize)]
+struct ConflictDimension<'a> {
+    name: &'a str,
+    action_range: (f64, f64),
+    matrix_mean: f64,
+    max: f64,
+    mean_point_max: f64,
+    top_pairs: &'a [ConflictPair],
+}
+
+#[derive(Serialize)]
+struct UncertaintySummary<'a> {
+    method: &'static str,
+    estimator: &'static str,
+    seed: u64,
+    epochs: Option<u32>,
+    dimensions: Vec<VarianceDimension<'a>>,
+}
+
+#[derive(Serialize)]
+struct VarianceDimension<'a> {
+    name: &'a str,
+    mean_variance: f64,
+    max_variance: f64,
+}
+
+#[derive(Serialize)]
+struct ClassSummary<'a> {
+    detector: &'a str,
+    mean_nn_distance: f64,
+    eps: f64,
+    channels: &'a [ChannelSummary],
+    would_change: usize,
+    classes: Vec<Class<'a>>,
+}
+
+/// An option class as the report has it, with file rows instead of dataset positions and
+/// the values it would change.
+#[derive(Serialize)]
+struct Class<'a> {
+    id: usize,
+    dimensions: &'a [String],
+    rows: &'a [usize],
+    trajectories: &'a [u32],
+    fringe_rows: usize,
+    histogram: &'a [Vec<concord_options::HistogramBin>],
+    label: &'a [f64],
+    rejected: Option<&'a [f64]>,
+    reason: &'a LabelReason,
+    scores: ScoreStats,
+    would_change: usize,
+    changes: Vec<WouldChange<'a>>,
+}
+
+#[derive(Serialize)]
+struct WouldChange<'a> {
+    row: usize,
+    trajectory: u32,
+    dimension: &'a str,
+    old: f64,
+    new: f64,
+}
+
+#[derive(Serialize)]
+struct Point {
+    row: usize,
+    trajectory: u32,
+    step: u32,
+    max_conflict: Vec<f64>,
+    conflict_partner: Vec<Option<usize>>,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+    class: Vec<Option<usize>>,
+}
+
+#[derive(Serialize)]
+struct Files {
+    html: &'static str,
+    plots: Vec<String>,
+}
+
+/// Runs the command; `quiet` turns the progress bar off.
+pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
+    let data = args.data.read()?;
+    let conflict_config = ConflictConfig {
+        sigma: Sigma::new(args.sigma).map_err(conflict_error)?,
+        top_k: args.top,
+        normalisation: Normalisation::action_space(&data).map_err(conflict_error)?,
+        ..ConflictConfig::default()
+    };
+    let training = training(args.epochs, args.seed);
+    let class_config = OptionClassConfig {
+        detector: Detector::SplitNet(training.clone()),
+        seed: args.seed,
+        ..OptionClassConfig::default()
+    };
+    class_config.validate().map_err(options_error)?;
+    prepare_dir(&args.report, &args.data.file)?;
+
+    let bar = progress::for_terminal(quiet);
+    let conflicts =
+        conflict_report(&data, &conflict_config, bar.as_ref()).map_err(conflict_error)?;
+    let mut classes = option_classes(&data, &class_config, bar.as_ref()).map_err(options_error)?;
+    // The pass fits `concord uncertainty --method split`'s network with the same schedule
+    // and seed, on the rows in original-row order. A second network is trained in exactly
+    // two cases: the rows are not in original-row order (only a Concord JSON file can say
+    // so), where the pass' prediction would differ from that command's; and a dataset too
+    // small for the pass to score, where there is no prediction.
+    let in_file_order = data.original_row().is_sorted();
+    let pass_prediction = classes.scores.prediction.take().filter(|_| in_file_order);
+    let (estimator, prediction) = match pass_prediction {
+        Some(prediction) => (Method::Split.estimator(training).name(), prediction),
+        None => fit_predict(Method::Split, training, &data, &args.data, bar.as_ref())?,
+    };
+    let report = &classes.report;
+
+    let plane = StatePlane::of(&data);
+    let membership: Vec<Vec<Option<usize>>> = data
+        .action_names()
+        .iter()
+        .map(|name| report.class_of(name))
+        .collect();
+    let figures = figures(&data, &plane, &conflicts, &prediction, report, &membership);
+    let audit = Audit {
+        file: args.data.file.display().to_string(),
+        rows: data.len(),
+        trajectories: data.trajectory_ids().len(),
+        state_columns: data.state_names(),
+        action_columns: data.action_names(),
+        plot_axes: PlotAxes {
+            x: &data.state_names()[0],
+            y: plane.y_state.map(|j| data.state_names()[j].as_str()),
+        },
+        conflict: conflict_summary(&data, &conflicts),
+        uncertainty: UncertaintySummary {
+            method: Method::Split.as_str(),
+            estimator,
+            seed: args.seed,
+            epochs: args.epochs,
+            dimensions: variance_summary(&data, &prediction),
+        },
+        option_classes: class_summary(&data, report),
+        points: points(&data, &conflicts, &prediction, &membership),
+        files: Files {
+            html: HTML,
+            plots: figures.iter().map(|f| svg(&f.name)).collect(),
+        },
+    };
+
+    for figure in &figures {
+        write_svg(&args.report.join(svg(&figure.name)), figure)?;
+    }
+    write_json(&args.report.join(JSON), &audit)?;
+    let page = page(&audit, &plane, &data);
+    let missing = missing_links(&args.report, &page);
+    if !missing.is_empty() {
+        return Err(CliError::Output(format!(
+            "{}: the report would link missing files: {}",
+            args.report.display(),
+            missing.join(", ")
+        )));
+    }
+    write_text(&args.report.join(HTML), &page.to_html())?;
+    // Only now, so that an audit that fails half-way leaves the earlier report whole: an
+    // earlier audit's plot that this one does not draw would otherwise sit beside it.
+    for stale in FIGURES.map(svg) {
+        if !audit.files.plots.contains(&stale) {
+            let stale = args.report.join(stale);
+            if stale.is_file() {
+                std::fs::remove_file(&stale)
+                    .map_err(|e| CliError::Output(format!("{}: {e}", stale.display())))?;
+            }
+        }
+    }
+    print_text(&audit, &args.report);
+    Ok(())
+}
+
+/// Creates `dir` and refuses when a file the audit writes there is the input itself.
+fn prepare_dir(dir: &Path, input: &Path) -> Result<(), CliError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::Usage(format!(
+            "--report {}: exists and is not a directory",
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+    let files = [JSON.to_owned(), HTML.to_owned()]
+        .into_iter()
+        .chain(FIGURES.map(svg));
+    for file in files {
+        // audit has no --force, so the library's "pass --force" advice does not apply.
+        ensure_not_input(&dir.join(&file), &[input], false).map_err(|e| match e {
+            DataError::WouldOverwriteInput { .. } => CliError::Usage(format!(
+                "--report {}: {file} there would replace the input {}",
+                dir.display(),
+                input.display()
+            )),
+            other => CliError::Data(other),
+        })?;
+    }
+    Ok(())
+}
+
+/// Where the rows sit in the plots: the first state column across, the second (or, with one
+/// state column, each panel's action) up.
+struct StatePlane {
+    y_state: Option<usize>,
+}
+
+impl StatePlane {
+    fn of(data: &Dataset) -> Self {
+        Self {
+            y_state: (data.state_dim() >= 2).then_some(1),
+        }
+    }
+
+    /// The axes and the points' coordinates for the panel of action column `k`.
+    fn coordinates(&self, data: &Dataset, k: usize) -> ((Axis, Axis), (Vec<f64>, Vec<f64>)) {
+        let x = data.states().column(0).collect();
+        let (y_label, y) = match self.y_state {
+            Some(j) => (&data.state_names()[j], data.states().column(j).collect()),
+            None => (&data.action_names()[k], data.actions().column(k).collect()),
+        };
+        (
+            (
+                Axis::new(data.state_names()[0].clone()),
+                Axis::new(y_label.clone()),
+            ),
+            (x, y),
+        )
+    }
+
+    fn describe(&self, data: &Dataset) -> String {
+        let x = &data.state_names()[0];
+        match self.y_state {
+            Some(j) => format!(
+                "The plots show the state plane of the first two state columns: {x} across, {} up.",
+                data.state_names()[j]
+            ),
+            None => format!(
+                "The data have one state column, so the plots show {x} across and each panel's action column up."
+            ),
+        }
+    }
+}
+
+fn conflict_summary<'a>(data: &Dataset, report: &'a ConflictReport) -> ConflictSummary<'a> {
+    ConflictSummary {
+        sigma: report.sigma.get(),
+        dimensions: report
+            .dimensions
+            .iter()
+            .zip(data.action_space().dims())
+            .map(|(d, dim)| ConflictDimension {
+                name: &d.name,
+                action_range: dim.bounds(),
+                matrix_mean: d.matrix_mean,
+                max: d.max(),
+                mean_point_max: d.point_max.iter().sum::<f64>() / d.point_max.len().max(1) as f64,
+                top_pairs: &d.top_pairs,
+            })
+            .collect(),
+    }
+}
+
+fn variance_summary<'a>(data: &'a Dataset, p: &Prediction) -> Vec<VarianceDimension<'a>> {
+    data.action_names()
+        .iter()
+        .enumerate()
+        .map(|(k, name)| VarianceDimension {
+            name,
+            mean_variance: p.variance.column(k).sum::<f64>() / data.len() as f64,
+            max_variance: p.variance.column(k).fold(0.0, f64::max),
+        })
+        .collect()
+}
+
+fn class_summary<'a>(data: &Dataset, report: &'a CorrectionReport) -> ClassSummary<'a> {
+    let classes = report
+        .classes
+        .iter()
+        .map(|c: &'a OptionClass| {
+            let changes: Vec<WouldChange<'a>> = report
+                .changes
+                .iter()
+                .filter(|ch| ch.class == c.id)
+                .map(|ch| WouldChange {
+                    row: data.original_row()[ch.row],
+                    trajectory: ch.trajectory,
+                    dimension: &ch.name,
+                    old: ch.old,
+                    new: ch.new,
+                })
+                .collect();
+            Class {
+                id: c.id,
+                dimensions: &c.dimensions,
+                rows: &c.original_rows,
+                trajectories: &c.trajectories,
+                fringe_rows: c.fringe_rows,
+                histogram: &c.histogram,
+                label: &c.label,
+                rejected: c.rejected.as_deref(),
+                reason: &c.reason,
+                scores: c.scores,
+                would_change: changes.len(),
+                changes,
+            }
+        })
+        .collect();
+    ClassSummary {
+        detector: &report.detector,
+        mean_nn_distance: report.mean_nn_distance,
+        eps: report.eps,
+        channels: &report.channels,
+        would_change: report.changes.len(),
+        classes,
+    }
+}
+
+fn points(
+    data: &Dataset,
+    conflicts: &ConflictReport,
+    p: &Prediction,
+    membership: &[Vec<Option<usize>>],
+) -> Vec<Point> {
+    let original = data.original_row();
+    (0..data.len())
+        .map(|i| Point {
+            row: original[i],
+            trajectory: data.trajectory()[i],
+            step: data.step()[i],
+            max_conflict: conflicts
+                .dimensions
+                .iter()
+                .map(|d| d.point_max[i])
+                .collect(),
+            conflict_partner: conflicts
+                .dimensions
+                .iter()
+                .map(|d| d.point_partner[i].map(|j| original[j]))
+                .collect(),
+            mean: p.mean.row(i).to_vec(),
+            variance: p.variance.row(i).to_vec(),
+            class: membership.iter().map(|m| m[i]).collect(),
+        })
+        .collect()
+}
+
+/// The figures, each drawn to `<name>.svg`.
+fn figures(
+    data: &Dataset,
+    plane: &StatePlane,
+    conflicts: &ConflictReport,
+    p: &Prediction,
+    report: &CorrectionReport,
+    membership: &[Vec<Option<usize>>],
+) -> Vec<Figure> {
+    let dims = data.action_names();
+    let columns = dims.len().min(3);
+    let largest = conflicts
+        .dimensions
+        .iter()
+        .map(|d| d.max())
+        .fold(0.0, f64::max);
+    // Conflicts are never negative: with none at all the scale still starts at 0.
+    let conflict_scale = Scale {
+        label: "max conflict".into(),
+        range: Some((0.0, if largest > 0.0 { largest } else { 1.0 })),
+    };
+    let shaded = |k: usize, title: String, value: Vec<f64>, scale: Scale| {
+        let (axes, points) = plane.coordinates(data, k);
+        Panel::shaded(title, axes, "", points, value, scale)
+    };
+    let conflict = Figure {
+        name: CONFLICT.into(),
+        title: format!(
+            "Largest conflict of each row (sigma {})",
+            conflicts.sigma.get()
+        ),
+        columns,
+        panels: conflicts
+            .dimensions
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                shaded(
+                    k,
+                    format!("action {}", d.name),
+                    d.point_max.clone(),
+                    conflict_scale.clone(),
+                )
+            })
+            .collect(),
+    };
+    let uncertainty = Figure {
+        name: UNCERTAINTY.into(),
+        title: "Split-network variance of each row".into(),
+        columns,
+        panels: dims
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                shaded(
+                    k,
+                    format!("action {name}"),
+                    p.variance.column(k).collect(),
+                    Scale {
+                        label: format!("variance of {name}"),
+                        range: None,
+                    },
+                )
+            })
+            .collect(),
+    };
+    let clusters = Figure {
+        name: CLUSTERS.into(),
+        title: "Option classes (grey: rows in no class)".into(),
+        columns,
+        panels: dims
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                let (axes, points) = plane.coordinates(data, k);
+                let n = report
+                    .classes
+                    .iter()
+                    .filter(|c| c.dimensions.contains(name))
+                    .count();
+                Panel::clusters(
+                    format!("action {name}: option classes: {n}"),
+                    axes,
+                    "option class",
+                    points,
+                    membership[k].clone(),
+                )
+            })
+            .collect(),
+    };
+    let mut out = vec![conflict, uncertainty, clusters];
+    let histograms: Vec<Panel> = report
+        .classes
+        .iter()
+        .flat_map(|c| {
+            c.dimensions.iter().zip(&c.histogram).zip(&c.label).map(
+                move |((name, bins), &label)| {
+                    let range = dims
+                        .iter()
+                        .position(|n| n == name)
+                        .map_or((0.0, 0.0), |k| data.action_space().dims()[k].bounds());
+                    histogram_panel(c, name, bins, label, range)
+                },
+            )
+        })
+        .collect();
+    if !histograms.is_empty() {
+        out.push(Figure {
+            name: HISTOGRAMS.into(),
+            title: "Actions per option class".into(),
+            columns: histograms.len().min(3),
+            panels: histograms,
+        });
+    }
+    out
+}
+
+fn histogram_panel(
+    class: &OptionClass,
+    name: &str,
+    bins: &[concord_options::HistogramBin],
+    label: f64,
+    action_range: (f64, f64),
+) -> Panel {
+    let centres: Vec<f64> = bins.iter().map(|b| 0.5 * (b.low + b.high)).collect();
+    let width = bar_width(bins, &centres, action_range);
+    let tallest = bins.iter().map(|b| b.count).max().unwrap_or(0) as f64;
+    let marker = |value: f64, what: &str, colour: Colour| Layer::Segments {
+        label: format!("{what} {value:.3}"),
+        from: vec![(value, 0.0)],
+        to: vec![(value, tallest)],
+        colour,
+    };
+    let mut layers = vec![
+        Layer::Bars {
+            label: "rows".into(),
+            x: centres,
+            height: bins.iter().map(|b| b.count as f64).collect(),
+            width,
+            colour: Colour::Blue,
+        },
+        marker(label, "label", Colour::Red),
+    ];
+    if let Some(rejected) = class.rejected.as_ref().and_then(|r| {
+        let k = class.dimensions.iter().position(|d| d == name)?;
+        r.get(k).copied()
+    }) {
+        layers.push(marker(rejected, "rejected", Colour::Orange));
+    }
+    Panel {
+        title: format!("class {}: {name}, {} rows", class.id, class.rows.len()),
+        x: Axis::new(name.to_owned()),
+        y: Axis::new("rows"),
+        layers,
+    }
+}
+
+/// A continuous bin's own width; for discrete levels (bins of zero width) most of the
+/// smallest gap between levels, and for a single level a tenth of the action's range (1
+/// when that range is empty too).
+fn bar_width(
+    bins: &[concord_options::HistogramBin],
+    centres: &[f64],
+    (low, high): (f64, f64),
+) -> f64 {
+    let own = bins.first().map_or(0.0, |b| b.high - b.low);
+    if own > 0.0 {
+        return own;
+    }
+    let gap = centres
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|g| *g > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if gap.is_finite() {
+        0.8 * gap
+    } else if high > low {
+        0.1 * (high - low)
+    } else {
+        1.0
+    }
+}
+
+fn page(audit: &Audit<'_>, plane: &StatePlane, data: &Dataset) -> Page {
+    let conflict_rows = audit
+        .conflict
+        .dimensions
+        .iter()
+        .map(|d| {
+            let pair = d.top_pairs.first().map_or_else(
+                || "none".to_owned(),
+                |p| {
+                    format!(
+                        "rows {} (trajectory {}) and {} (trajectory {}): {}",
+                        p.original_i,
+                        p.trajectory_i,
+                        p.original_j,
+                        p.trajectory_j,
+                        number(p.conflict)
+                    )
+                },
+            );
+            vec![
+                d.name.to_owned(),
+                number(d.matrix_mean),
+                number(d.max),
+                number(d.mean_point_max),
+                pair,
+            ]
+        })
+        .collect();
+    let variance_rows = audit
+        .uncertainty
+        .dimensions
+        .iter()
+        .map(|d| {
+            vec![
+                d.name.to_owned(),
+                number(d.mean_variance),
+                number(d.max_variance),
+            ]
+        })
+        .collect();
+    let classes = &audit.option_classes;
+    let class_rows = classes
+        .classes
+        .iter()
+        .map(|c| {
+            vec![
+                c.id.to_string(),
+                c.dimensions.join(", "),
+                c.rows.len().to_string(),
+                c.trajectories.len().to_string(),
+                values(c.label),
+                c.rejected.map_or_else(|| "-".to_owned(), values),
+                c.would_change.to_string(),
+            ]
+        })
+        .collect();
+    let mut sections = vec![
+        Section {
+            heading: "Conflict".into(),
+            text: format!(
+                "Conflict Value Algorithm (sigma {}), per action column: two rows conflict \
+                 when their states are close (min-max normalised) and their actions differ \
+                 (as a fraction of the action's range: {}). Each row is coloured by its \
+                 largest conflict with any other row; all panels share one colour scale.",
+                audit.conflict.sigma,
+                audit
+                    .conflict
+                    .dimensions
+                    .iter()
+                    .map(|d| format!("{} {} to {}", d.name, d.action_range.0, d.action_range.1))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            image: Some(svg(CONFLICT)),
+            table: Some(Table {
+                header: header(&[
+                    "action",
+                    "matrix mean",
+                    "max",
+                    "mean per-row max",
+                    "most conflicting pair",
+                ]),
+                rows: conflict_rows,
+            }),
+            ..Section::default()
+        },
+        Section {
+            heading: "Uncertainty".into(),
+            text: format!(
+                "The {} (seed {}): its predicted variance, in the actions' units, is high where \
+                 demonstrations of the same state contradict each other.",
+                audit.uncertainty.estimator, audit.uncertainty.seed
+            ),
+            image: Some(svg(UNCERTAINTY)),
+            table: Some(Table {
+                header: header(&["action", "mean variance", "max variance"]),
+                rows: variance_rows,
+            }),
+            ..Section::default()
+        },
+        Section {
+            heading: "Option classes".into(),
+            text: format!(
+                "The clusters of conflicting rows the Option Class step would relabel \
+                 ({} detector, DBSCAN radius {}), and the label each would get: {} values \
+                 would change. Nothing was changed; concord clean applies them.",
+                classes.detector,
+                number(classes.eps),
+                classes.would_change
+            ),
+            image: Some(svg(CLUSTERS)),
+            table: Some(Table {
+                header: header(&[
+                    "class",
+                    "action",
+                    "rows",
+                    "trajectories",
+                    "label",
+                    "rejected",
+                    "would change",
+                ]),
+                rows: class_rows,
+            }),
+            ..Section::default()
+        },
+    ];
+    if audit.files.plots.contains(&svg(HISTOGRAMS)) {
+        sections.push(Section {
+            heading: "Actions per option class".into(),
+            text: "Per class, the histogram of its actions as they are. The red line is the \
+                   class's label (the highest density peak), the orange one the alternative it \
+                   competes with. With smooth replacement (the default of concord clean) a \
+                   class whose action moves a state coordinate is split across it and each \
+                   part takes the peak pointing away from the split, so values may change \
+                   towards either; audit.json lists every value that would change."
+                .into(),
+            image: Some(svg(HISTOGRAMS)),
+            ..Section::default()
+        });
+    }
+    sections.push(Section {
+        heading: "Files".into(),
+        text: "Every number on this page, and per row its conflicts, variances and class, is \
+               in audit.json (schema: docs/audit.md)."
+            .into(),
+        links: std::iter::once(JSON)
+            .chain(audit.files.plots.iter().map(String::as_str))
+            .map(|f| Link {
+                label: f.to_owned(),
+                href: f.to_owned(),
+            })
+            .collect(),
+        ..Section::default()
+    });
+    Page {
+        title: format!("Concord audit of {}", audit.file),
+        intro: format!(
+            "{} rows in {} trajectories; states {}; actions {}. The file was only read.\n\n{}",
+            audit.rows,
+            audit.trajectories,
+            audit.state_columns.join(", "),
+            audit.action_columns.join(", "),
+            plane.describe(data)
+        ),
+        sections,
+    }
+}
+
+fn header(names: &[&str]) -> Vec<String> {
+    names.iter().map(|&n| n.to_owned()).collect()
+}
+
+fn values(v: &[f64]) -> String {
+    v.iter().map(|x| number(*x)).collect::<Vec<_>>().join(", ")
+}
+
+fn print_text(audit: &Audit<'_>, dir: &Path) {
+    println!(
+        "{}: {} rows in {} trajectories",
+        audit.file, audit.rows, audit.trajectories
+    );
+    for (c, u) in audit
+        .conflict
+        .dimensions
+        .iter()
+        .zip(&audit.uncertainty.dimensions)
+    {
+        println!(
+            "  {:<12} conflict matrix mean {}, max {}; variance mean {}, max {}",
+            c.name,
+            number(c.matrix_mean),
+            number(c.max),
+            number(u.mean_variance),
+            number(u.max_variance)
+        );
+    }
+    println!(
+        "  {} option classes; {} values would change (none were)",
+        audit.option_classes.classes.len(),
+        audit.option_classes.would_change
+    );
+    println!("wrote {}", dir.join(HTML).display());
+}

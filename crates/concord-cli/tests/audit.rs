@@ -1,0 +1,296 @@
+//! `concord audit` on the Obstacle2D fixture: a report whose HTML references only files that
+//! exist, an `audit.json` with the documented keys in which the lateral action conflicts more
+//! than the forward one, an input left as it was, and exit code 2 on bad input.
+
+use std::collections::BTreeSet;
+use std::ffi::OsStr;
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::Value;
+
+mod common;
+use common::{fixture, run};
+
+/// The README's settings for this fixture, and a short network schedule to stay fast.
+const SETTINGS: [&str; 7] = [
+    "--continuous",
+    "a_x=-1,1",
+    "--continuous",
+    "a_y=-1,1",
+    "--epochs",
+    "50",
+    "--quiet",
+];
+
+fn args<'a>(input: &'a Path, report: &'a Path) -> Vec<&'a OsStr> {
+    let mut args: Vec<&OsStr> = vec![
+        "audit".as_ref(),
+        input.as_os_str(),
+        "--report".as_ref(),
+        report.as_os_str(),
+    ];
+    args.extend(SETTINGS.iter().map(OsStr::new));
+    args
+}
+
+fn audit(input: &Path, report: &Path) -> (Option<i32>, String, String) {
+    run(&args(input, report))
+}
+
+/// [`audit`] with rayon's global pool at `threads` threads.
+fn audit_on_threads(input: &Path, report: &Path, threads: &str) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_concord"))
+        .args(args(input, report))
+        .env("RAYON_NUM_THREADS", threads)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn files_in(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
+/// Every `href="..."` and `src="..."` of an HTML text.
+fn references(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for attribute in ["href=\"", "src=\""] {
+        for (at, _) in html.match_indices(attribute) {
+            let rest = &html[at + attribute.len()..];
+            out.push(rest[..rest.find('"').unwrap()].to_owned());
+        }
+    }
+    out
+}
+
+fn number(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[test]
+fn writes_a_consistent_report_and_leaves_the_input_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("demos.csv");
+    std::fs::copy(fixture("obstacle2d_demos.csv"), &input).unwrap();
+    let before = std::fs::read(&input).unwrap();
+    let report = dir.path().join("audit").join("nested");
+    let (code, stdout, stderr) = audit_on_threads(&input, &report, "1");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("index.html"), "{stdout}");
+
+    // Only the report directory was added, and the input is byte for byte the same.
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    assert_eq!(
+        files_in(dir.path()),
+        BTreeSet::from(["audit".to_owned(), "demos.csv".to_owned()])
+    );
+
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    let links = references(&html);
+    for name in [
+        "audit.json",
+        "conflict.svg",
+        "uncertainty.svg",
+        "clusters.svg",
+        "histograms.svg",
+    ] {
+        assert!(links.iter().any(|l| l == name), "index.html lacks {name}");
+    }
+    for link in links.iter().filter(|l| !l.starts_with('#')) {
+        assert!(report.join(link).is_file(), "index.html names {link}");
+    }
+
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("audit.json")).unwrap()).unwrap();
+    for key in [
+        "file",
+        "rows",
+        "trajectories",
+        "state_columns",
+        "action_columns",
+        "plot_axes",
+        "conflict",
+        "uncertainty",
+        "option_classes",
+        "points",
+        "files",
+    ] {
+        assert!(json.get(key).is_some(), "audit.json has no key {key}");
+    }
+    assert_eq!(json["rows"], 1027);
+    assert_eq!(json["trajectories"], 20);
+    assert_eq!(json["action_columns"], serde_json::json!(["a_x", "a_y"]));
+    assert_eq!(json["plot_axes"], serde_json::json!({"x": "x", "y": "y"}));
+    let plots: BTreeSet<String> = json["files"]["plots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap().to_owned())
+        .collect();
+    let mut written = files_in(&report);
+    assert!(written.remove("audit.json") && written.remove("index.html"));
+    assert_eq!(plots, written, "files.plots lists exactly the SVGs written");
+    for plot in &plots {
+        let svg = std::fs::read_to_string(report.join(plot)).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{plot}"
+        );
+    }
+
+    // The lateral action conflicts below the obstacle; the forward one barely does.
+    let conflict = &json["conflict"]["dimensions"];
+    let (lateral, forward) = (&conflict[0], &conflict[1]);
+    assert_eq!(lateral["name"], "a_x");
+    assert_eq!(lateral["action_range"], serde_json::json!([-1.0, 1.0]));
+    assert!(
+        number(&lateral["matrix_mean"]) > 1.5 * number(&forward["matrix_mean"]),
+        "{conflict}"
+    );
+    assert!(number(&lateral["max"]) > 2.0 * number(&forward["max"]));
+    let variance = &json["uncertainty"]["dimensions"];
+    assert!(number(&variance[0]["mean_variance"]) > number(&variance[1]["mean_variance"]));
+    assert_eq!(json["uncertainty"]["method"], "split");
+    // The network is trained once, inside the Option Class step, and is the one `concord
+    // uncertainty --method split` trains with the same settings: every prediction agrees.
+    let mut args = vec![
+        "uncertainty",
+        input.to_str().unwrap(),
+        "--method",
+        "split",
+        "--json",
+    ];
+    args.extend(SETTINGS);
+    let (code, stdout, stderr) = run(&args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let alone: Value = serde_json::from_str(&stdout).unwrap();
+    let predictions = alone["predictions"].as_array().unwrap();
+    assert_eq!(alone["estimator"], json["uncertainty"]["estimator"]);
+
+    // Per point: one value per action column, and the class memberships match the classes.
+    let points = json["points"].as_array().unwrap();
+    assert_eq!(points.len(), 1027);
+    for (i, p) in points.iter().enumerate() {
+        assert_eq!(p["row"], i);
+        for key in [
+            "max_conflict",
+            "conflict_partner",
+            "mean",
+            "variance",
+            "class",
+        ] {
+            assert_eq!(p[key].as_array().unwrap().len(), 2, "{key} of {p}");
+        }
+        assert!(number(&p["variance"][0]) >= 0.0);
+        assert_eq!(p["row"], predictions[i]["row"]);
+        assert_eq!(p["mean"], predictions[i]["mean"], "row {i}");
+        assert_eq!(p["variance"], predictions[i]["variance"], "row {i}");
+    }
+    let classes = &json["option_classes"];
+    let list = classes["classes"].as_array().unwrap();
+    assert!(
+        !list.is_empty(),
+        "the lateral conflict forms an option class"
+    );
+    let mut would_change = 0;
+    for class in list {
+        assert_eq!(class["dimensions"], serde_json::json!(["a_x"]));
+        let id = &class["id"];
+        let rows: BTreeSet<u64> = class["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r.as_u64().unwrap())
+            .collect();
+        let members: BTreeSet<u64> = points
+            .iter()
+            .filter(|p| &p["class"][0] == id)
+            .map(|p| p["row"].as_u64().unwrap())
+            .collect();
+        assert_eq!(rows, members);
+        let changes = class["changes"].as_array().unwrap();
+        assert_eq!(class["would_change"], changes.len());
+        for change in changes {
+            assert!(rows.contains(&change["row"].as_u64().unwrap()));
+            assert_ne!(change["old"], change["new"]);
+            // What would change is the file's value now.
+            let row = change["row"].as_u64().unwrap() as usize;
+            let line = String::from_utf8_lossy(&before)
+                .lines()
+                .nth(row + 1)
+                .unwrap()
+                .to_owned();
+            let a_x: f64 = line.split(',').nth(4).unwrap().parse().unwrap();
+            assert_eq!(a_x, number(&change["old"]), "row {row}");
+        }
+        would_change += changes.len();
+    }
+    assert!(would_change > 0);
+    assert_eq!(classes["would_change"], would_change);
+
+    // The same seed gives the same report, on any number of threads.
+    let again = dir.path().join("again");
+    let (code, _, stderr) = audit_on_threads(&input, &again, "2");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(
+        std::fs::read(report.join("audit.json")).unwrap(),
+        std::fs::read(again.join("audit.json")).unwrap()
+    );
+}
+
+#[test]
+fn bad_input_exits_with_code_2_and_one_line_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let bad = common::fixtures().join("bad").join("ragged.csv");
+    let (code, _, stderr) = audit(&bad, &report);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{}:3: 4 field(s), but the header has 5",
+            bad.display()
+        )),
+        "{stderr}"
+    );
+    assert!(!report.exists(), "nothing is written for a bad input");
+
+    let missing = dir.path().join("no_such_file.csv");
+    let (code, _, stderr) = audit(&missing, &report);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("{}: cannot read", missing.display())),
+        "{stderr}"
+    );
+
+    // A report directory that is a file, and a report that would replace the input.
+    let input = Path::new(&fixture("obstacle2d_demos.csv")).to_path_buf();
+    let (code, _, stderr) = audit(&input, &input);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("not a directory"), "{stderr}");
+    let inside = dir.path().join("audit.json");
+    std::fs::copy(fixture("obstacle2d_demos.json"), &inside).unwrap();
+    let before = std::fs::read(&inside).unwrap();
+    let (code, _, stderr) = audit(&inside, dir.path());
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "--report {}: audit.json there would replace the input {}",
+            dir.path().display(),
+            inside.display()
+        )),
+        "{stderr}"
+    );
+    // audit has no --force to suggest.
+    assert!(!stderr.contains("--force"), "{stderr}");
+    assert_eq!(std::fs::read(&inside).unwrap(), before);
+}

@@ -1,0 +1,146 @@
+//! How the training budget decides whether cleaning pays: the measurements behind the
+//! budgets of `cargo xtask reproduce` (docs/reproduce.md).
+//!
+//! ```text
+//! cargo run --release -p concord-envs --example budget_sweep -- bc EPOCHS...
+//! cargo run --release -p concord-envs --example budget_sweep -- hgdagger EPOCHS DEMOS
+//! ```
+//!
+//! `bc`: for every budget, behavioural cloning on each Obstacle2D benchmark dataset, dirty
+//! and after the Option Class step, 25 rollouts each; one line per budget with
+//! `dirty->cleaned (dirty reward/cleaned reward)` per dataset. `hgdagger`: HG-DAgger with
+//! `DEMOS` initial demonstrations and `EPOCHS`-epoch clones, without and with the Option
+//! Class step, seeds 1..5, on Obstacle2D and Reach3D: interventions per round and the final
+//! novice's successes.
+
+use std::process::ExitCode;
+
+use concord_data::progress::Silent;
+use concord_envs::{
+    BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, Corrector, Demonstrator, DemonstratorConfig,
+    Env, EnvError, Evaluation, Expert, HgDaggerConfig, NoCorrection, Obstacle2D, Obstacle2DConfig,
+    OptionClassStep, Reach3D, Reach3DConfig, behavioural_cloning, evaluate, generate_dataset,
+    hg_dagger,
+};
+use concord_options::{OptionClassConfig, option_classes};
+
+/// Every agent faces the same 25 starts, as in the reproduction.
+const EVALUATION_SEED: u64 = 100;
+const ROLLOUTS: usize = 25;
+
+const USAGE: &str = "usage: budget_sweep bc EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let numbers: Result<Vec<usize>, _> = args.iter().skip(1).map(|a| a.parse()).collect();
+    let result = match (args.first().map(String::as_str), numbers) {
+        (Some("bc"), Ok(epochs)) if !epochs.is_empty() => bc_sweep(&epochs),
+        (Some("hgdagger"), Ok(n)) if n.len() == 2 => hgdagger_sweep(n[0], n[1]),
+        _ => {
+            eprintln!("{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("budget_sweep: {err}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn bc_sweep(budgets: &[usize]) -> Result<(), Box<dyn std::error::Error>> {
+    let env = Obstacle2D::new(Obstacle2DConfig::default())?;
+    let demonstrator = env.demonstrator(DemonstratorConfig::default())?;
+    let mut sets = Vec::new();
+    for seed in BENCHMARK_SEEDS {
+        let dirty = generate_dataset(&env, &demonstrator, BENCHMARK_TRAJECTORIES, seed)?;
+        let config = OptionClassConfig {
+            seed,
+            ..OptionClassConfig::default()
+        };
+        let cleaned = option_classes(&dirty, &config, &Silent)?.data;
+        sets.push((seed, dirty, cleaned));
+    }
+    for &epochs in budgets {
+        let bc = BcConfig {
+            epochs,
+            ..BcConfig::default()
+        };
+        let mut line = format!("{epochs} epochs:");
+        for (seed, dirty, cleaned) in &sets {
+            let d = evaluation(&env, &behavioural_cloning(dirty, &bc, *seed)?)?;
+            let c = evaluation(&env, &behavioural_cloning(cleaned, &bc, *seed)?)?;
+            line += &format!(
+                "  {}->{} ({:.0}/{:.0})",
+                d.successes, c.successes, d.mean_reward, c.mean_reward
+            );
+        }
+        println!("{line}");
+    }
+    Ok(())
+}
+
+fn evaluation<E: Env + Sync>(
+    env: &E,
+    policy: &concord_envs::BcPolicy,
+) -> Result<Evaluation, EnvError> {
+    evaluate(policy, env, ROLLOUTS, EVALUATION_SEED)
+}
+
+fn hgdagger_sweep(epochs: usize, demonstrations: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let config = HgDaggerConfig {
+        initial_demonstrations: demonstrations,
+        bc: BcConfig {
+            epochs,
+            ..BcConfig::default()
+        },
+        ..HgDaggerConfig::default()
+    };
+    let obstacle = Obstacle2D::new(Obstacle2DConfig::default())?;
+    let teacher = obstacle.demonstrator(DemonstratorConfig::default())?;
+    twins("Obstacle2D", &obstacle, &teacher, &config)?;
+    let reach = Reach3D::new(Reach3DConfig::default())?;
+    let teacher = reach.demonstrator(DemonstratorConfig::default())?;
+    twins("Reach3D", &reach, &teacher, &config)?;
+    Ok(())
+}
+
+fn twins<E, X>(
+    name: &str,
+    env: &E,
+    teacher: &Demonstrator<X>,
+    config: &HgDaggerConfig,
+) -> Result<(), EnvError>
+where
+    E: Env + Sync,
+    X: Expert + Sync,
+{
+    for seed in BENCHMARK_SEEDS {
+        let without = novice(env, teacher, config, &mut NoCorrection, seed)?;
+        let with = novice(env, teacher, config, &mut OptionClassStep::default(), seed)?;
+        println!("{name} seed {seed}: without OC {without}, with OC {with}");
+    }
+    Ok(())
+}
+
+/// One run's interventions per round and its final novice's successes.
+fn novice<E, X>(
+    env: &E,
+    teacher: &Demonstrator<X>,
+    config: &HgDaggerConfig,
+    corrector: &mut dyn Corrector,
+    seed: u64,
+) -> Result<String, EnvError>
+where
+    E: Env + Sync,
+    X: Expert + Sync,
+{
+    let run = hg_dagger(env, teacher, config, corrector, seed)?;
+    let successes = evaluation(env, &run.novice)?.successes;
+    Ok(format!(
+        "{:?} {successes}/{ROLLOUTS}",
+        run.interventions_per_round()
+    ))
+}

@@ -1,0 +1,147 @@
+//! Thesis Fig. 4.9: the Option Class algorithm with the CVA as its detector (per-point
+//! maximum conflict), on the data of Fig. 4.6, lateral action `a_x`.
+//!
+//! The thesis: the conflicts are resolved as with the uncertainty detector, but the CVA
+//! scores high over a wider area, so its option class is larger and reaches rows that did
+//! not need a change; per-point maximum or mean makes little difference. The checks measure
+//! each against Fig. 4.6's split-network run on the same demonstrations.
+
+use std::collections::BTreeSet;
+
+use concord_data::progress::Silent;
+use concord_options::{Detector, OptionClassConfig, correction_outcome, option_classes};
+use concord_plot::Figure;
+use serde_json::json;
+
+use super::fig4_6::operation_checks;
+use super::oc_figures::{
+    self, Operation, normalised_scores, obstacle, obstacle_data, obstacle_ue, outcome_json, round,
+};
+use super::{Check, Options, Reproduced};
+
+/// The lateral action.
+const K: usize = 0;
+
+/// The CVA's state kernel width on normalised states (the Option Class benchmarks' setting).
+const SIGMA: f64 = 0.05;
+
+fn class_rows(classes: &[Option<usize>]) -> BTreeSet<usize> {
+    (0..classes.len())
+        .filter(|&i| classes[i].is_some())
+        .collect()
+}
+
+/// Pearson's correlation of two equally long series (0 when either is constant).
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    if saa > 0.0 && sbb > 0.0 {
+        sab / (saa * sbb).sqrt()
+    } else {
+        0.0
+    }
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let env = obstacle()?;
+    let ue = obstacle_ue(options.quick)?;
+    let config = oc_figures::config(Detector::CvaMax { sigma: SIGMA });
+    let op = Operation::new(
+        concord_envs::Env::spec(&env),
+        obstacle_data(&env)?,
+        config.clone(),
+    )?;
+    let (mut checks, data) = operation_checks(&op, K, "conflict value")?;
+
+    let cva_rows = class_rows(&op.run.classes(K));
+    let ue_rows = class_rows(&ue.run.classes(K));
+    let share = |op: &Operation| {
+        let c = &op.run.cleaned.report.channels[K];
+        (c.selected + c.hysteresis_added) as f64 / op.run.data.len() as f64
+    };
+    let (cva_high, ue_high) = (share(&op), share(&ue));
+    let over = |op: &Operation| op.run.outcome.dimensions[K].overcorrected;
+    // The mean over all rows is far weaker than the maximum on the absolute scale, so its
+    // threshold is adjusted as the thesis did: no strength floor, Otsu's cut alone.
+    let mean_config = OptionClassConfig {
+        min_strength: 0.0,
+        ..oc_figures::config(Detector::CvaMean { sigma: SIGMA })
+    };
+    let mean = option_classes(&op.run.data, &mean_config, &Silent).map_err(|e| e.to_string())?;
+    let mean_rows = class_rows(&mean.report.class_of(&op.run.data.action_names()[K]));
+    let correlation = pearson(&op.run.scores(K), &normalised_scores(&mean, K));
+    let mean_outcome =
+        correction_outcome(&op.run.data, &mean.data, &op.run.rule).map_err(|e| e.to_string())?;
+    let union = cva_rows.union(&mean_rows).count();
+    let jaccard = if union == 0 {
+        1.0
+    } else {
+        cva_rows.intersection(&mean_rows).count() as f64 / union as f64
+    };
+    checks.extend([
+        Check::new(
+            "the option class the CVA selects is larger than the uncertainty detector's (rows in a_x classes)",
+            json!({ "cva": cva_rows.len(), "uncertainty": ue_rows.len() }),
+            "cva > uncertainty",
+            cva_rows.len() > ue_rows.len(),
+        ),
+        Check::new(
+            "the correction extends to rows that did not need it: values of a_x changed outside the conflict set O",
+            json!({ "cva": over(&op), "uncertainty": over(&ue) }),
+            "cva > uncertainty",
+            over(&op) > over(&ue),
+        ),
+        Check::new(
+            "(c) the CVA scores high over a larger area: share of rows the pass selects (threshold and hysteresis)",
+            json!({ "cva": round(cva_high), "uncertainty": round(ue_high) }),
+            "cva > uncertainty",
+            cva_high > ue_high,
+        ),
+        Check::new(
+            "per-point maximum or mean conflict hardly changes the CVA's output: correlation of the two normalised score maps over the rows",
+            round(correlation),
+            ">= 0.8",
+            correlation >= 0.8,
+        ),
+        Check::new(
+            "with the mean (threshold adjusted) the conflicts are resolved as well: opposing pairs of a_x left",
+            mean_outcome.dimensions[K].remaining,
+            "= 0",
+            mean_outcome.dimensions[K].remaining == 0,
+        ),
+    ]);
+    Ok(Reproduced {
+        parameters: json!({
+            "environment": "Obstacle2D (default config)",
+            "dataset": "benchmark set 1: 20 random-side demonstrations, seed 1 (as fig4_6)",
+            "option_classes": format!("OptionClassConfig::default() with Detector::CvaMax {{ sigma: {SIGMA} }}, seed 1; comparison: CvaMean with the same sigma and min_strength 0, and fig4_6's split-network run"),
+            "bc": "BcConfig::default(), seed 1",
+            "grid": oc_figures::GRID,
+        }),
+        data: json!({
+            "cva": data,
+            "class_rows": { "cva_max": cva_rows.len(), "cva_mean": mean_rows.len(), "uncertainty": ue_rows.len() },
+            "selected_share": { "cva": round(cva_high), "uncertainty": round(ue_high) },
+            "changed_outside_conflict_set": { "cva": over(&op), "uncertainty": over(&ue) },
+            "cva_mean_classes": mean.report.classes.len(),
+            "max_mean_jaccard": round(jaccard),
+            "max_mean_correlation": round(correlation),
+            "cva_mean_outcome": outcome_json(&mean_outcome),
+        }),
+        figure: Some(Figure {
+            name: "fig4_9".into(),
+            title:
+                "Fig. 4.9: Option Classes with the CVA detector on Obstacle2D, lateral action a_x"
+                    .into(),
+            columns: 3,
+            panels: op.panels(K, "conflict value")?,
+        }),
+        checks,
+    })
+}

@@ -1,0 +1,279 @@
+//! Thesis Fig. B.1: multi-modal conflicting data, the Option Class algorithm applied
+//! repeatedly, each pass on the previous pass' corrected data.
+//!
+//! The thesis' dataset had one dominant conflict region in the centre and weaker ones to the
+//! right and left. `concord-envs` has one obstacle per world, so the dataset here is built
+//! from three Obstacle2D worlds that share the arena (and so one state space and spec):
+//! the default centre obstacle with 12 demonstrations, and two small obstacles (half-width
+//! 0.06) with 6 each, one low on the left at (0.2, 0.4) and one high on the
+//! right at (0.8, 0.7), each with a narrow start interval (0.04 wide) below it, so that
+//! their left- and right-going demonstrations cross. Half of every world's demonstrations
+//! pass their obstacle on the left, half on the right, so each obstacle makes its own
+//! conflict region, the centre one the largest.
+//!
+//! Panels: (a) the demonstrations; (b) the uncertainty of pass 1; (c) the data after pass 1;
+//! (d) the uncertainty of pass 2 (on (c)); (e) the data after pass 2.
+
+use concord_data::Dataset;
+use concord_data::progress::Silent;
+use concord_envs::{
+    DemonstratorConfig, Env, Obstacle2D, Obstacle2DConfig, Side, record_demonstrations,
+    trajectories_to_dataset,
+};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use concord_options::{Cleaned, OptionClassConfig, PairRule, option_classes};
+use concord_plot::Figure;
+use serde_json::{Value, json};
+
+use super::oc_figures::{
+    self, action_panel, cached, conflict_rows, normalised_scores, round, score_scale, state_panel,
+};
+use super::{Check, Options, Reproduced};
+
+/// The lateral action.
+pub(super) const K: usize = 0;
+
+/// One world of the multi-modal dataset: `per_side` demonstrations pass its obstacle on the
+/// left, as many on the right (so every region is sure to hold crossing, conflicting pairs).
+struct Mode {
+    name: &'static str,
+    centre: [f64; 2],
+    half_width: f64,
+    start_x: [f64; 2],
+    per_side: usize,
+}
+
+const MODES: [Mode; 3] = [
+    Mode {
+        name: "centre",
+        centre: [0.5, 0.5],
+        half_width: 0.1,
+        start_x: [0.4, 0.6],
+        per_side: 6,
+    },
+    Mode {
+        name: "left",
+        centre: [0.2, 0.4],
+        half_width: 0.06,
+        start_x: [0.18, 0.22],
+        per_side: 3,
+    },
+    Mode {
+        name: "right",
+        centre: [0.8, 0.7],
+        half_width: 0.06,
+        start_x: [0.78, 0.82],
+        per_side: 3,
+    },
+];
+
+/// The multi-modal dataset, the environment whose spec it shares, and each row's mode.
+pub(super) struct MultiModal {
+    pub data: Dataset,
+    pub env: Obstacle2D,
+    pub mode: Vec<usize>,
+}
+
+/// Builds the dataset: mode `m` records its left-going demonstrations with seed `1 + 2m`,
+/// its right-going ones with `2 + 2m`.
+pub(super) fn multimodal() -> Result<MultiModal, String> {
+    let mut trajectories = Vec::new();
+    let mut modes = Vec::new();
+    let mut env = None;
+    for (m, mode) in MODES.iter().enumerate() {
+        let world = Obstacle2D::new(Obstacle2DConfig {
+            obstacle_centre: mode.centre,
+            obstacle_half_width: mode.half_width,
+            start_x: mode.start_x,
+            ..Obstacle2DConfig::default()
+        })
+        .map_err(|e| e.to_string())?;
+        for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+            let fixed = world
+                .demonstrator(DemonstratorConfig::fixed(side))
+                .map_err(|e| e.to_string())?;
+            let seed = 1 + 2 * m as u64 + s as u64;
+            for d in record_demonstrations(&world, &fixed, mode.per_side, seed)
+                .map_err(|e| e.to_string())?
+            {
+                modes.extend(std::iter::repeat_n(m, d.trajectory.actions().len()));
+                trajectories.push(d.trajectory);
+            }
+        }
+        env.get_or_insert(world);
+    }
+    let env = env.ok_or("no modes")?;
+    let data = trajectories_to_dataset(env.spec(), &trajectories).map_err(|e| e.to_string())?;
+    if data.len() != modes.len() {
+        return Err(format!(
+            "{} rows but {} mode labels",
+            data.len(),
+            modes.len()
+        ));
+    }
+    Ok(MultiModal {
+        data,
+        env,
+        mode: modes,
+    })
+}
+
+/// Opposing pairs of the lateral action left in `data`, per mode (conflict rows of the
+/// original, judged again on `data`).
+pub(super) fn pairs_per_mode(
+    mm: &MultiModal,
+    data: &Dataset,
+    rule: &PairRule,
+) -> Result<Vec<usize>, String> {
+    let normaliser = concord_data::Normaliser::fit(mm.data.states()).map_err(|e| e.to_string())?;
+    let pairs =
+        concord_options::opposing_pairs(data, &normaliser, rule, K).map_err(|e| e.to_string())?;
+    let mut per = vec![0; MODES.len()];
+    // A pair across modes counts for its first row's mode.
+    for (i, _) in pairs {
+        per[mm.mode[i]] += 1;
+    }
+    Ok(per)
+}
+
+/// The mode names, in the order of [`pairs_per_mode`].
+pub(super) fn mode_names() -> Vec<&'static str> {
+    MODES.iter().map(|m| m.name).collect()
+}
+
+/// `passes` repeated passes, each on the previous output; returns the datasets after each.
+pub(super) fn repeated(
+    data: &Dataset,
+    config: &OptionClassConfig,
+    passes: usize,
+) -> Result<Vec<Cleaned>, String> {
+    let mut out: Vec<Cleaned> = Vec::new();
+    for _ in 0..passes {
+        let input = out.last().map_or(data, |c| &c.data);
+        out.push(option_classes(input, config, &Silent).map_err(|e| e.to_string())?);
+    }
+    Ok(out)
+}
+
+static AUTO: OnceLock<Mutex<HashMap<bool, Arc<Vec<Cleaned>>>>> = OnceLock::new();
+
+/// B.1's two passes with the automatic threshold (B.2 compares its first pass with them).
+pub(super) fn auto_passes(mm: &MultiModal, quick: bool) -> Result<Arc<Vec<Cleaned>>, String> {
+    cached(&AUTO, quick, || {
+        repeated(&mm.data, &oc_figures::split_config(quick), 2)
+    })
+}
+
+pub(super) fn parameters(quick: bool, threshold: &str, passes: usize) -> Value {
+    json!({
+        "environment": "three Obstacle2D worlds in one arena (see the module docs)",
+        "modes": MODES.iter().map(|m| json!({
+            "name": m.name, "obstacle_centre": m.centre, "half_width": m.half_width,
+            "start_x": m.start_x, "left_and_right_each": m.per_side,
+        })).collect::<Vec<_>>(),
+        "seeds": "mode m: left-going demonstrations seed 1 + 2m, right-going 2 + 2m",
+        "option_classes": format!("OptionClassConfig::default(), split network, seed 1, threshold {threshold}"),
+        "training": format!("{:?}", oc_figures::training(quick)),
+        "passes": passes,
+    })
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let mm = multimodal()?;
+    let rule = concord_envs::conflict_rule(mm.env.spec(), &mm.data).map_err(|e| e.to_string())?;
+    let passes = auto_passes(&mm, options.quick)?;
+    // Pass 2 runs on pass 1's output, which has the same rows: both score maps are per row
+    // of `mm.data`.
+    let first_scores = normalised_scores(&passes[0], K);
+    let second_scores = normalised_scores(&passes[1], K);
+    let before = pairs_per_mode(&mm, &mm.data, &rule)?;
+    let after: Vec<Vec<usize>> = passes
+        .iter()
+        .map(|p| pairs_per_mode(&mm, &p.data, &rule))
+        .collect::<Result<_, _>>()?;
+    // Where the first pass' uncertainty is: its mean over each mode's conflict rows.
+    let conflict = conflict_rows(&mm.data, &rule, K)?;
+    let focus: Vec<f64> = (0..MODES.len())
+        .map(|m| {
+            oc_figures::mean_over(
+                &first_scores,
+                conflict.iter().copied().filter(|&i| mm.mode[i] == m),
+            )
+        })
+        .collect();
+    let centre_dominant = focus[0] > focus[1] && focus[0] > focus[2];
+    let every_mode_conflicts = before.iter().all(|&p| p > 0);
+    let final_pairs: usize = after[1].iter().sum();
+    let names = mode_names();
+    let checks = vec![
+        Check::new(
+            "the dataset holds several conflict regions: opposing a_x pairs per mode (centre, left, right)",
+            json!(before),
+            "> 0 in every mode",
+            every_mode_conflicts,
+        ),
+        Check::new(
+            "(b) the first uncertainty is dominated by the central region: mean normalised score of each mode's conflicting rows (centre, left, right)",
+            json!(focus.iter().map(|&f| round(f)).collect::<Vec<_>>()),
+            "centre highest",
+            centre_dominant,
+        ),
+        Check::new(
+            "(c) the first pass eliminates the conflicts of the central region: its opposing pairs after pass 1",
+            after[0][0],
+            "= 0",
+            after[0][0] == 0,
+        ),
+        Check::new(
+            "(e) applied repeatedly, the algorithm corrects every region: opposing a_x pairs left after pass 2, all modes",
+            json!(after[1]),
+            "= 0 in every mode",
+            final_pairs == 0,
+        ),
+    ];
+    let panels = vec![
+        action_panel("(a) multi-modal demonstrations", &mm.data, K),
+        state_panel(
+            "(b) uncertainty, pass 1",
+            &mm.data,
+            "uncertainty",
+            &first_scores,
+            score_scale("normalised uncertainty"),
+        ),
+        action_panel("(c) after pass 1", &passes[0].data, K),
+        state_panel(
+            "(d) uncertainty, pass 2 (on (c))",
+            &mm.data,
+            "uncertainty",
+            &second_scores,
+            score_scale("normalised uncertainty"),
+        ),
+        action_panel("(e) after pass 2", &passes[1].data, K),
+    ];
+    Ok(Reproduced {
+        parameters: parameters(options.quick, "Auto (Otsu)", 2),
+        data: json!({
+            "rows": mm.data.len(),
+            "modes": names,
+            "pairs_before": before,
+            "pairs_after_each_pass": after,
+            "first_pass_focus": focus.iter().map(|&f| round(f)).collect::<Vec<_>>(),
+            "passes": passes.iter().map(|p| json!({
+                "classes": p.report.classes.len(),
+                "changed": p.report.changed_in(K),
+                "channel": p.report.channels[K],
+            })).collect::<Vec<_>>(),
+        }),
+        figure: Some(Figure {
+            name: "figB_1".into(),
+            title:
+                "Fig. B.1: Option Classes applied repeatedly to multi-modal Obstacle2D data, a_x"
+                    .into(),
+            columns: 3,
+            panels,
+        }),
+        checks,
+    })
+}

@@ -1,0 +1,175 @@
+//! HG-DAgger with and without the Option Class step (thesis §4.3 and issue "envs"): the same
+//! teacher, seeds and schedule twice, once with [`OptionClassStep`] cleaning the aggregate
+//! before every retraining (iterative mode, label reset) and once with [`NoCorrection`], on
+//! Obstacle2D and Reach3D; each final novice evaluated in 25 rollouts.
+//!
+//! The teacher picks a fresh random side at every intervention, so corrections in the same
+//! states disagree; the initial demonstrations do too (random side per trajectory).
+
+use concord_envs::{
+    Corrector, DEFAULT_ROLLOUTS, Demonstrator, DemonstratorConfig, Env, Expert, HgDaggerConfig,
+    NoCorrection, Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D, Reach3DConfig, evaluate,
+    hg_dagger,
+};
+use serde::Serialize;
+use serde_json::json;
+
+use super::{Check, Options, Reproduced};
+
+/// The evaluation seed: both twins face the same 25 starts.
+const EVALUATION_SEED: u64 = 100;
+
+/// Run seeds of the full reproduction.
+const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+
+/// One HG-DAgger run's result.
+#[derive(Serialize)]
+struct Twin {
+    interventions_per_round: Vec<usize>,
+    aggregate_rows: usize,
+    successes: usize,
+    mean_reward: f64,
+}
+
+#[derive(Serialize)]
+struct Row {
+    environment: &'static str,
+    seed: u64,
+    with_option_classes: Twin,
+    without: Twin,
+}
+
+fn twin<E, X>(
+    env: &E,
+    teacher: &Demonstrator<X>,
+    config: &HgDaggerConfig,
+    corrector: &mut dyn Corrector,
+    seed: u64,
+) -> Result<Twin, String>
+where
+    E: Env + Sync,
+    X: Expert + Sync,
+{
+    let run = hg_dagger(env, teacher, config, corrector, seed).map_err(|e| e.to_string())?;
+    let novice =
+        evaluate(&run.novice, env, DEFAULT_ROLLOUTS, EVALUATION_SEED).map_err(|e| e.to_string())?;
+    Ok(Twin {
+        interventions_per_round: run.interventions_per_round(),
+        aggregate_rows: run.aggregate.len(),
+        successes: novice.successes,
+        mean_reward: novice.mean_reward,
+    })
+}
+
+fn rows<E, X>(
+    environment: &'static str,
+    env: &E,
+    teacher: &Demonstrator<X>,
+    config: &HgDaggerConfig,
+    seeds: &[u64],
+) -> Result<Vec<Row>, String>
+where
+    E: Env + Sync,
+    X: Expert + Sync,
+{
+    seeds
+        .iter()
+        .map(|&seed| {
+            let with = twin(env, teacher, config, &mut OptionClassStep::default(), seed)?;
+            let without = twin(env, teacher, config, &mut NoCorrection, seed)?;
+            eprintln!(
+                "  {environment} seed {seed}: with OC {}/{DEFAULT_ROLLOUTS} {:?}, without {}/{DEFAULT_ROLLOUTS} {:?}",
+                with.successes,
+                with.interventions_per_round,
+                without.successes,
+                without.interventions_per_round
+            );
+            Ok(Row {
+                environment,
+                seed,
+                with_option_classes: with,
+                without,
+            })
+        })
+        .collect()
+}
+
+/// The schedule: [`HgDaggerConfig`]'s default but for 10 initial demonstrations instead of
+/// 3, so that the aggregate holds both sides in the same states from the start (with 3
+/// there is hardly a conflict for the step to resolve, and both twins coincide).
+fn schedule(quick: bool) -> HgDaggerConfig {
+    let default = HgDaggerConfig::default();
+    HgDaggerConfig {
+        initial_demonstrations: 10,
+        rounds: if quick { 2 } else { default.rounds },
+        ..default
+    }
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let seeds: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
+    let config = schedule(options.quick);
+    let obstacle = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
+    let reach = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
+    let teacher = DemonstratorConfig::default();
+    let mut all = rows(
+        "Obstacle2D",
+        &obstacle,
+        &obstacle.demonstrator(teacher).map_err(|e| e.to_string())?,
+        &config,
+        seeds,
+    )?;
+    all.extend(rows(
+        "Reach3D",
+        &reach,
+        &reach.demonstrator(teacher).map_err(|e| e.to_string())?,
+        &config,
+        seeds,
+    )?);
+
+    let mut checks = Vec::new();
+    for environment in ["Obstacle2D", "Reach3D"] {
+        let of: Vec<&Row> = all
+            .iter()
+            .filter(|r| r.environment == environment)
+            .collect();
+        let fewest = of
+            .iter()
+            .map(|r| r.with_option_classes.successes)
+            .min()
+            .unwrap_or(0);
+        let total = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).sum::<usize>();
+        let (with, without) = (total(|r| &r.with_option_classes), total(|r| &r.without));
+        checks.push(Check::new(
+            format!("{environment}: the final novice with the Option Class step succeeds in at least 24 of 25 rollouts"),
+            fewest,
+            ">= 24 in every run (fewest successes)",
+            fewest >= 24,
+        ));
+        checks.push(Check::new(
+            format!("{environment}: the no-OC twin does measurably worse"),
+            json!({ "with_successes": with, "without_successes": without }),
+            format!("without <= with - {} (one rollout per run)", of.len()),
+            without + of.len() <= with,
+        ));
+    }
+    Ok(Reproduced {
+        parameters: json!({
+            "seeds": seeds,
+            "hg_dagger": {
+                "initial_demonstrations": config.initial_demonstrations,
+                "rounds": config.rounds,
+                "episodes_per_round": config.episodes_per_round,
+                "collision_horizon": config.collision_horizon,
+                "bc": config.bc,
+            },
+            "teacher": "random side per demonstration and per intervention, 50/50",
+            "option_classes": "OptionClassStep::default() before every retraining",
+            "rollouts": DEFAULT_ROLLOUTS,
+            "evaluation_seed": EVALUATION_SEED,
+        }),
+        data: json!({ "runs": all }),
+        figure: None,
+        checks,
+    })
+}

@@ -1,0 +1,442 @@
+//! What the Option Class figures (thesis Figs. 4.3, 4.5-4.9, 4.11, B.1, B.2) and Tables
+//! 4.1/4.2 share: their datasets and configurations, the measurements their checks use, and
+//! the panels they draw. The per-row scores they show are the pass' own
+//! ([`Cleaned::scores`]).
+
+use std::collections::{BTreeSet, HashMap};
+use std::sync::{Arc, Mutex, OnceLock};
+
+use concord_data::progress::Silent;
+use concord_data::{Dataset, Normaliser};
+use concord_envs::{BcConfig, BcPolicy, EnvSpec, behavioural_cloning, conflict_rule};
+use concord_options::{
+    Cleaned, Detector, OptionClassConfig, Outcome, PairRule, Training, correction_outcome,
+    opposing_pairs, option_classes,
+};
+use concord_plot::{Axis, Colour, Layer, Panel, Scale};
+use serde_json::{Value, json};
+
+/// Seed of the Option Class detector and of every cloned policy in these figures.
+pub const SEED: u64 = 1;
+
+/// The split network's schedule: the default one, or a short one for `--quick` (a tenth of
+/// the optimiser steps; still enough to locate Obstacle2D's conflict region).
+pub fn training(quick: bool) -> Training {
+    if quick {
+        Training {
+            epochs: 60,
+            min_steps: 600,
+            warm_epochs: 10,
+            ..Training::default()
+        }
+    } else {
+        Training::default()
+    }
+}
+
+/// The default Option Class configuration with `detector` and [`SEED`].
+pub fn config(detector: Detector) -> OptionClassConfig {
+    OptionClassConfig {
+        detector,
+        seed: SEED,
+        ..OptionClassConfig::default()
+    }
+}
+
+/// The default configuration with the split network on `training(quick)`.
+pub fn split_config(quick: bool) -> OptionClassConfig {
+    config(Detector::SplitNet(training(quick)))
+}
+
+/// A value computed once per process (and per `--quick` flag): figures that show the same
+/// run (4.6, 4.7 and 4.9's comparison; Tables 4.1 and 4.2) share it, whichever runs first.
+pub fn cached<T: Send + Sync + 'static>(
+    cell: &'static OnceLock<Mutex<HashMap<bool, Arc<T>>>>,
+    quick: bool,
+    make: impl FnOnce() -> Result<T, String>,
+) -> Result<Arc<T>, String> {
+    let mut map = cell
+        .get_or_init(|| Mutex::new(HashMap::new()))
+        .lock()
+        .map_err(|_| "a reproduction panicked while holding the cache".to_string())?;
+    if let Some(v) = map.get(&quick) {
+        return Ok(Arc::clone(v));
+    }
+    let v = Arc::new(make()?);
+    map.insert(quick, Arc::clone(&v));
+    Ok(v)
+}
+
+/// One single-run Option Class pass over a dataset, with everything the figures show.
+pub struct SingleRun {
+    /// The demonstrations.
+    pub data: Dataset,
+    /// The pass' settings.
+    pub config: OptionClassConfig,
+    /// The corrected data, the report, and the scores and selections behind them.
+    pub cleaned: Cleaned,
+    /// The opposing-pair rule of the environment.
+    pub rule: PairRule,
+    /// The correction judged by that rule.
+    pub outcome: Outcome,
+}
+
+impl SingleRun {
+    /// Cleans and judges `data`.
+    pub fn new(spec: &EnvSpec, data: Dataset, config: OptionClassConfig) -> Result<Self, String> {
+        let cleaned = option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?;
+        let rule = conflict_rule(spec, &data).map_err(|e| e.to_string())?;
+        let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(|e| e.to_string())?;
+        Ok(Self {
+            data,
+            config,
+            cleaned,
+            rule,
+            outcome,
+        })
+    }
+
+    /// Which option class of dimension `k` each row belongs to.
+    pub fn classes(&self, k: usize) -> Vec<Option<usize>> {
+        self.cleaned.report.class_of(&self.data.action_names()[k])
+    }
+
+    /// The pass' normalised scores of dimension `k`, per row.
+    pub fn scores(&self, k: usize) -> Vec<f64> {
+        normalised_scores(&self.cleaned, k)
+    }
+}
+
+/// The normalised detector scores of channel `k` of a pass (action dimension `k` with
+/// independent dimensions), per row.
+pub fn normalised_scores(cleaned: &Cleaned, k: usize) -> Vec<f64> {
+    cleaned.scores.normalised.column(k).collect()
+}
+
+/// The rows of `data` in an opposing pair of dimension `k` (the conflict set `O`).
+pub fn conflict_rows(data: &Dataset, rule: &PairRule, k: usize) -> Result<BTreeSet<usize>, String> {
+    let normaliser = Normaliser::fit(data.states()).map_err(|e| e.to_string())?;
+    let pairs = opposing_pairs(data, &normaliser, rule, k).map_err(|e| e.to_string())?;
+    Ok(pairs.into_iter().flat_map(|(i, j)| [i, j]).collect())
+}
+
+/// Mean of `values` over `rows` (0 for no rows).
+pub fn mean_over(values: &[f64], rows: impl IntoIterator<Item = usize>) -> f64 {
+    let (sum, n) = rows
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), i| (s + values[i], n + 1));
+    if n == 0 { 0.0 } else { sum / n as f64 }
+}
+
+/// The ratio of the mean score inside the conflict set to the mean outside it.
+pub fn contrast(scores: &[f64], inside: &BTreeSet<usize>) -> f64 {
+    let outside = (0..scores.len()).filter(|i| !inside.contains(i));
+    let out = mean_over(scores, outside);
+    let within = mean_over(scores, inside.iter().copied());
+    if out > 0.0 {
+        within / out
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Rows whose value of dimension `k` differs between two datasets with the same rows.
+pub fn changed_rows(before: &Dataset, after: &Dataset, k: usize) -> Vec<usize> {
+    (0..before.len())
+        .filter(|&i| before.actions().get(i, k) != after.actions().get(i, k))
+        .collect()
+}
+
+/// A policy cloned from `data` with the default schedule and [`SEED`].
+pub fn clone_policy(data: &Dataset) -> Result<BcPolicy, String> {
+    behavioural_cloning(data, &BcConfig::default(), SEED).map_err(|e| e.to_string())
+}
+
+/// Mean `|action k|` of `policy` over the states of `rows`: near 1 where it commits to a
+/// side, near 0 where it averages left and right.
+pub fn commitment(
+    policy: &BcPolicy,
+    data: &Dataset,
+    rows: &BTreeSet<usize>,
+    k: usize,
+) -> Result<f64, String> {
+    let mut sum = 0.0;
+    for &i in rows {
+        sum += policy
+            .predict(data.states().row(i))
+            .map_err(|e| e.to_string())?[k]
+            .abs();
+    }
+    Ok(if rows.is_empty() {
+        0.0
+    } else {
+        sum / rows.len() as f64
+    })
+}
+
+/// Rounds for the JSON (the figures do not need 17 digits).
+pub fn round(v: f64) -> f64 {
+    (v * 1e6).round() / 1e6
+}
+
+fn rounded(values: &[f64]) -> Vec<f64> {
+    values.iter().map(|&v| round(v)).collect()
+}
+
+/// The action scale of `[-1, 1]` actions.
+pub fn action_scale(name: &str) -> Scale {
+    Scale {
+        label: format!("action {name}"),
+        range: Some((-1.0, 1.0)),
+    }
+}
+
+/// The scale of normalised detector scores.
+pub fn score_scale(label: &str) -> Scale {
+    Scale {
+        label: label.to_owned(),
+        range: Some((0.0, 1.0)),
+    }
+}
+
+/// The two state axes a 2-D panel uses: state columns 0 and 1 (lateral and forward).
+fn state_axes(data: &Dataset) -> (Axis, Axis) {
+    let names = data.state_names();
+    (
+        Axis::new(format!("state {} (lateral)", names[0])),
+        Axis::new(format!("state {} (forward)", names[1])),
+    )
+}
+
+fn column(data: &Dataset, j: usize) -> Vec<f64> {
+    rounded(&data.states().column(j).collect::<Vec<_>>())
+}
+
+/// States (columns 0, 1) coloured by `value` on `scale`.
+pub fn state_panel(title: &str, data: &Dataset, label: &str, value: &[f64], scale: Scale) -> Panel {
+    Panel::shaded(
+        title,
+        state_axes(data),
+        label,
+        (column(data, 0), column(data, 1)),
+        rounded(value),
+        scale,
+    )
+}
+
+/// States (columns 0, 1) coloured by option class.
+pub fn cluster_panel(title: &str, data: &Dataset, cluster: Vec<Option<usize>>) -> Panel {
+    Panel::clusters(
+        title,
+        state_axes(data),
+        "option classes (grey: no class)",
+        (column(data, 0), column(data, 1)),
+        cluster,
+    )
+}
+
+/// Action `k` of a dataset as a 2-D state panel.
+pub fn action_panel(title: &str, data: &Dataset, k: usize) -> Panel {
+    let name = &data.action_names()[k];
+    let values: Vec<f64> = data.actions().column(k).collect();
+    state_panel(
+        title,
+        data,
+        &format!("demonstrated {name}"),
+        &values,
+        action_scale(name),
+    )
+}
+
+/// Action `k` of `policy` on a `n x n` grid over the states' bounding box (columns 0, 1;
+/// further state columns at their mean, e.g. Reach3D's locked height).
+pub fn prediction_panel(
+    title: &str,
+    data: &Dataset,
+    policy: &BcPolicy,
+    k: usize,
+    n: usize,
+) -> Result<Panel, String> {
+    let bounds: Vec<(f64, f64)> = (0..data.state_dim())
+        .map(|j| {
+            data.states()
+                .column(j)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(v), b.max(v))
+                })
+        })
+        .collect();
+    let means: Vec<f64> = (0..data.state_dim())
+        .map(|j| data.states().column(j).sum::<f64>() / data.len() as f64)
+        .collect();
+    let at = |(lo, hi): (f64, f64), i: usize| lo + (hi - lo) * i as f64 / (n - 1) as f64;
+    let (mut xs, mut ys, mut values) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in 0..n {
+            let mut state = means.clone();
+            state[0] = at(bounds[0], i);
+            state[1] = at(bounds[1], j);
+            values.push(policy.predict(&state).map_err(|e| e.to_string())?[k]);
+            xs.push(state[0]);
+            ys.push(state[1]);
+        }
+    }
+    let (x, y) = state_axes(data);
+    let name = &data.action_names()[k];
+    Ok(Panel {
+        title: title.to_owned(),
+        x,
+        y,
+        layers: vec![Layer::Shaded {
+            label: format!("cloned policy's {name} ({n} x {n} grid)"),
+            x: rounded(&xs),
+            y: rounded(&ys),
+            value: rounded(&values),
+            scale: action_scale(name),
+        }],
+    })
+}
+
+/// Points in one colour (helper for 1-D panels).
+pub fn points(label: &str, x: &[f64], y: &[f64], colour: Colour) -> Layer {
+    Layer::Points {
+        label: label.to_owned(),
+        x: rounded(x),
+        y: rounded(y),
+        colour,
+    }
+}
+
+/// A summary of one run for the JSON `data`.
+pub fn run_summary(run: &SingleRun) -> Value {
+    let report = &run.cleaned.report;
+    json!({
+        "rows": run.data.len(),
+        "trajectories": run.data.trajectory_ids().len(),
+        "detector": report.detector,
+        "eps": round(report.eps),
+        "channels": report.channels,
+        "classes": report.classes.iter().map(|c| json!({
+            "id": c.id,
+            "dimensions": c.dimensions,
+            "rows": c.rows.len(),
+            "fringe_rows": c.fringe_rows,
+            "trajectories": c.trajectories.len(),
+            "label": c.label,
+            "rejected": c.rejected,
+        })).collect::<Vec<_>>(),
+        "outcome": outcome_json(&run.outcome),
+    })
+}
+
+/// An [`Outcome`] for the JSON `data`.
+pub fn outcome_json(o: &Outcome) -> Value {
+    json!({
+        "success": o.success,
+        "conflict_set": o.conflict_set,
+        "remaining": o.remaining,
+        "overcorrected": o.overcorrected,
+        "dimensions": o.dimensions.iter().map(|d| json!({
+            "name": d.name,
+            "pairs_before": d.pairs_before,
+            "conflict_set": d.conflict_set,
+            "remaining": d.remaining,
+            "changed": d.changed,
+            "overcorrected": d.overcorrected,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// A single run with the policies cloned from its dirty and its corrected data: what the
+/// thesis' six-panel figures (4.5-4.7, 4.9) show.
+pub struct Operation {
+    /// The pass.
+    pub run: SingleRun,
+    /// Cloned from the demonstrations.
+    pub dirty: BcPolicy,
+    /// Cloned from the corrected demonstrations.
+    pub clean: BcPolicy,
+}
+
+impl Operation {
+    /// Runs the pass and clones both policies.
+    pub fn new(spec: &EnvSpec, data: Dataset, config: OptionClassConfig) -> Result<Self, String> {
+        let run = SingleRun::new(spec, data, config)?;
+        let dirty = clone_policy(&run.data)?;
+        let clean = clone_policy(&run.cleaned.data)?;
+        Ok(Self { run, dirty, clean })
+    }
+
+    /// The thesis' panels (a) data, (b) dirty policy, (c) scores, (d) classes, (e) corrected
+    /// data, (f) clean policy for action dimension `k` over a 2-D state space.
+    pub fn panels(&self, k: usize, score_label: &str) -> Result<Vec<Panel>, String> {
+        let run = &self.run;
+        let name = &run.data.action_names()[k];
+        Ok(vec![
+            action_panel(&format!("(a) demonstrations, {name}"), &run.data, k),
+            prediction_panel(
+                &format!("(b) policy cloned from (a), {name}"),
+                &run.data,
+                &self.dirty,
+                k,
+                GRID,
+            )?,
+            state_panel(
+                &format!("(c) {score_label}, {name}"),
+                &run.data,
+                score_label,
+                &run.scores(k),
+                score_scale(&format!("normalised {score_label}")),
+            ),
+            cluster_panel(
+                &format!("(d) DBSCAN option classes, {name}"),
+                &run.data,
+                run.classes(k),
+            ),
+            action_panel(
+                &format!("(e) corrected demonstrations, {name}"),
+                &run.cleaned.data,
+                k,
+            ),
+            prediction_panel(
+                &format!("(f) policy cloned from (e), {name}"),
+                &run.data,
+                &self.clean,
+                k,
+                GRID,
+            )?,
+        ])
+    }
+}
+
+/// Grid points per side of a policy panel.
+pub const GRID: usize = 41;
+
+/// The Obstacle2D environment of every figure (the SPEC's defaults).
+pub fn obstacle() -> Result<concord_envs::Obstacle2D, String> {
+    concord_envs::Obstacle2D::new(concord_envs::Obstacle2DConfig::default())
+        .map_err(|e| e.to_string())
+}
+
+/// The figures' Obstacle2D demonstrations: benchmark set 1 (20 random-side trajectories).
+pub fn obstacle_data(env: &concord_envs::Obstacle2D) -> Result<Dataset, String> {
+    let mixed = env
+        .demonstrator(concord_envs::DemonstratorConfig::default())
+        .map_err(|e| e.to_string())?;
+    concord_envs::generate_dataset(env, &mixed, concord_envs::BENCHMARK_TRAJECTORIES, 1)
+        .map_err(|e| e.to_string())
+}
+
+static OBSTACLE_UE: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
+
+/// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1.
+pub fn obstacle_ue(quick: bool) -> Result<Arc<Operation>, String> {
+    cached(&OBSTACLE_UE, quick, || {
+        let env = obstacle()?;
+        Operation::new(
+            concord_envs::Env::spec(&env),
+            obstacle_data(&env)?,
+            split_config(quick),
+        )
+    })
+}

@@ -1,0 +1,156 @@
+//! Thesis Table 4.1: the CVA's mean and peak conflict of the five Obstacle2D benchmark
+//! datasets before (dirty) and after (clean) the Option Class step, lateral action `a_x`.
+//! Table 4.2 (`table4_2.rs`) is the same computation's forward action.
+//!
+//! The conflicts are the thesis' CVA setting (`sigma = 0.1`, data normalised to `[0, 1]`
+//! per column): the mean of the whole matrix and the largest per-point maximum. The
+//! cleaning is the default `OptionClassConfig` (split-network detector, seed 1).
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use concord_conflict::{ConflictConfig, conflict_report};
+use concord_data::Dataset;
+use concord_data::progress::Silent;
+use concord_envs::{BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, DemonstratorConfig, generate_dataset};
+use concord_options::option_classes;
+use serde::Serialize;
+use serde_json::json;
+
+use super::oc_figures::{self, cached, obstacle, obstacle_ue, round};
+use super::{Check, Options, Reproduced};
+
+/// One dataset's row of both tables: per action dimension, dirty and clean.
+#[derive(Clone, Serialize)]
+pub(super) struct Row {
+    pub set: u64,
+    pub rows: usize,
+    /// Per action dimension.
+    pub dirty: Vec<Cva>,
+    /// Per action dimension.
+    pub clean: Vec<Cva>,
+}
+
+/// The CVA's dataset-level figures for one action dimension.
+#[derive(Clone, Copy, Serialize)]
+pub(super) struct Cva {
+    pub mean: f64,
+    pub max: f64,
+}
+
+fn cva(data: &Dataset) -> Result<Vec<Cva>, String> {
+    let report =
+        conflict_report(data, &ConflictConfig::default(), &Silent).map_err(|e| e.to_string())?;
+    Ok(report
+        .dimensions
+        .iter()
+        .map(|d| Cva {
+            mean: round(d.matrix_mean),
+            max: round(d.max()),
+        })
+        .collect())
+}
+
+/// The benchmark sets the tables use: all five, or the first two for `--quick`.
+pub(super) fn sets(quick: bool) -> &'static [u64] {
+    if quick {
+        &BENCHMARK_SEEDS[..2]
+    } else {
+        &BENCHMARK_SEEDS
+    }
+}
+
+static ROWS: OnceLock<Mutex<HashMap<bool, Arc<Vec<Row>>>>> = OnceLock::new();
+
+/// Both tables' rows (computed once per process).
+pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
+    cached(&ROWS, quick, || {
+        let env = obstacle()?;
+        let mixed = env
+            .demonstrator(DemonstratorConfig::default())
+            .map_err(|e| e.to_string())?;
+        let config = oc_figures::split_config(quick);
+        sets(quick)
+            .iter()
+            .map(|&set| {
+                let data = generate_dataset(&env, &mixed, BENCHMARK_TRAJECTORIES, set).map_err(|e| e.to_string())?;
+                // Set 1 with this configuration is the run of Figs. 4.6/4.7: reuse it.
+                let cleaned = if set == 1 {
+                    obstacle_ue(quick)?.run.cleaned.data.clone()
+                } else {
+                    option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?.data
+                };
+                let row = Row { set, rows: data.len(), dirty: cva(&data)?, clean: cva(&cleaned)? };
+                eprintln!(
+                    "  set {set}: a_x mean {:.5} -> {:.5}, max {:.5} -> {:.5}; a_y mean {:.5} -> {:.5}, max {:.5} -> {:.5}",
+                    row.dirty[0].mean, row.clean[0].mean, row.dirty[0].max, row.clean[0].max,
+                    row.dirty[1].mean, row.clean[1].mean, row.dirty[1].max, row.clean[1].max
+                );
+                Ok(row)
+            })
+            .collect()
+    })
+}
+
+/// The table of one action dimension as JSON rows.
+pub(super) fn table(rows: &[Row], k: usize) -> serde_json::Value {
+    json!(
+        rows.iter()
+            .map(|r| json!({
+                "set": r.set,
+                "rows": r.rows,
+                "dirty": { "mean": r.dirty[k].mean, "max": r.dirty[k].max },
+                "clean": { "mean": r.clean[k].mean, "max": r.clean[k].max },
+            }))
+            .collect::<Vec<_>>()
+    )
+}
+
+/// What both tables record as their parameters.
+pub(super) fn parameters(quick: bool) -> serde_json::Value {
+    json!({
+        "environment": "Obstacle2D (default config)",
+        "dataset_seeds": sets(quick),
+        "trajectories": BENCHMARK_TRAJECTORIES,
+        "cva": "ConflictConfig::default(): sigma 0.1, exact, normalised to the data",
+        "option_classes": "OptionClassConfig::default(), split network, seed 1",
+        "training": format!("{:?}", oc_figures::training(quick)),
+    })
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let rows = rows(options.quick)?;
+    let n = rows.len();
+    let lower_mean = rows
+        .iter()
+        .filter(|r| r.clean[0].mean < r.dirty[0].mean)
+        .count();
+    let lower = rows
+        .iter()
+        .filter(|r| r.clean[0].max < r.dirty[0].max)
+        .count();
+    let ratios: Vec<f64> = rows
+        .iter()
+        .map(|r| round(r.clean[0].mean / r.dirty[0].mean))
+        .collect();
+    let checks = vec![
+        Check::new(
+            "the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
+            json!({ "sets": format!("{lower_mean} of {n}"), "clean_over_dirty": ratios }),
+            format!("clean < dirty in {n} of {n}"),
+            lower_mean == n,
+        ),
+        Check::new(
+            "the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",
+            format!("{lower} of {n}"),
+            format!("clean max < dirty max in {n} of {n}"),
+            lower == n,
+        ),
+    ];
+    Ok(Reproduced {
+        parameters: parameters(options.quick),
+        data: json!({ "dimension": "a_x", "rows": table(&rows, 0) }),
+        figure: None,
+        checks,
+    })
+}

@@ -1,0 +1,43 @@
+//! Thesis Table 4.2: Table 4.1's computation (`table4_1.rs`) for the forward action `a_y`,
+//! which hardly conflicts: the Option Class step leaves it (nearly) as it was.
+
+use serde_json::json;
+
+use super::oc_figures::round;
+use super::table4_1::{parameters, rows, table};
+use super::{Check, Options, Reproduced};
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let rows = rows(options.quick)?;
+    let n = rows.len();
+    let change: Vec<f64> = rows
+        .iter()
+        .map(|r| round((r.clean[1].mean - r.dirty[1].mean).abs() / r.dirty[1].mean))
+        .collect();
+    let negligible = change.iter().filter(|&&c| c <= 0.1).count();
+    let max_change: Vec<f64> = rows
+        .iter()
+        .map(|r| round((r.clean[1].max - r.dirty[1].max).abs()))
+        .collect();
+    let same_max = max_change.iter().filter(|&&c| c <= 0.05).count();
+    let checks = vec![
+        Check::new(
+            "the difference between dirty and clean mean conflict in a_y is negligible: relative change",
+            json!({ "sets": format!("{negligible} of {n}"), "relative_change": change }),
+            format!("<= 0.1 in {n} of {n}"),
+            negligible == n,
+        ),
+        Check::new(
+            "the maximum conflict in a_y stays as it was (thesis: 0.71455 before and after)",
+            json!({ "sets": format!("{same_max} of {n}"), "absolute_change": max_change }),
+            format!("<= 0.05 in {n} of {n}"),
+            same_max == n,
+        ),
+    ];
+    Ok(Reproduced {
+        parameters: parameters(options.quick),
+        data: json!({ "dimension": "a_y", "rows": table(&rows, 1) }),
+        figure: None,
+        checks,
+    })
+}

@@ -1,0 +1,98 @@
+//! `cargo xtask reproduce --quick` for the Option Class figures and Tables 4.1/4.2: every
+//! file is written with its figure's panels (tables: their rows) and every check passes.
+
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::Value;
+
+/// Each reproduction and its figure's panel count (`None`: a table).
+const EXPECTED: [(&str, Option<usize>); 11] = [
+    ("fig4_3", None),
+    ("fig4_5", Some(6)),
+    ("fig4_6", Some(6)),
+    ("fig4_7", Some(6)),
+    ("fig4_8", Some(6)),
+    ("fig4_9", Some(6)),
+    ("fig4_11", Some(10)),
+    ("figB_1", Some(5)),
+    ("figB_2", Some(5)),
+    ("table4_1", None),
+    ("table4_2", None),
+];
+
+fn read(dir: &Path, name: &str) -> Value {
+    let text = std::fs::read_to_string(dir.join(format!("{name}.json")))
+        .unwrap_or_else(|e| panic!("{name}.json: {e}"));
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn the_option_class_figures_and_tables_reproduce() {
+    let out =
+        std::env::temp_dir().join(format!("concord-reproduce-figures4-{}", std::process::id()));
+    let run = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--quick", "--out"])
+        .arg(&out)
+        .arg("--only")
+        .args(EXPECTED.iter().map(|(n, _)| *n))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for (name, panels) in EXPECTED {
+        let file = read(&out, name);
+        assert_eq!(file["quick"], true, "{name}");
+        let checks = file["checks"].as_array().unwrap();
+        assert!(checks.len() >= 2, "{name}: {checks:?}");
+        for c in checks {
+            assert_eq!(c["pass"], true, "{name}: {c}");
+        }
+        match (name, panels) {
+            // One density panel per option class.
+            ("fig4_3", _) => {
+                let classes = file["data"]["classes"].as_array().unwrap().len();
+                assert!(classes >= 1);
+                assert_eq!(file["figure"]["panels"].as_array().unwrap().len(), classes);
+            }
+            (_, Some(n)) => {
+                let figure = &file["figure"];
+                let drawn = figure["panels"].as_array().unwrap();
+                assert_eq!(drawn.len(), n, "{name}");
+                for p in drawn {
+                    assert!(!p["x"]["label"].as_str().unwrap().is_empty(), "{name}: {p}");
+                    assert!(!p["y"]["label"].as_str().unwrap().is_empty(), "{name}: {p}");
+                    assert!(!p["layers"].as_array().unwrap().is_empty(), "{name}");
+                }
+            }
+            (_, None) => {
+                assert!(file["figure"].is_null(), "{name}");
+                assert_eq!(file["data"]["rows"].as_array().unwrap().len(), 2, "{name}");
+            }
+        }
+    }
+    // Same command, same files: a second run writes identical JSON.
+    let again = out.with_extension("again");
+    let rerun = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "reproduce",
+            "--quick",
+            "--only",
+            "fig4_6",
+            "table4_1",
+            "--out",
+        ])
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(rerun.status.success());
+    for name in ["fig4_6", "table4_1"] {
+        assert_eq!(read(&out, name), read(&again, name), "{name}");
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(&again).unwrap();
+}
