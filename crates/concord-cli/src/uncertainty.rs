@@ -205,6 +205,15 @@ fn rows(data: &Dataset, p: &Prediction) -> Vec<Row> {
         .collect()
 }
 
+/// " (12.3x the median)", or nothing when the median is 0 (a ratio would be inf or NaN).
+fn times_the_median(max: f64, median: f64) -> String {
+    if median > 0.0 {
+        format!(" ({:.1}x the median)", max / median)
+    } else {
+        String::new()
+    }
+}
+
 fn print_text(r: &Report<'_>, data: &Dataset, top: usize) {
     println!("{}", r.file);
     println!(
@@ -217,12 +226,12 @@ fn print_text(r: &Report<'_>, data: &Dataset, top: usize) {
     for (k, d) in r.dimensions.iter().enumerate() {
         println!();
         println!(
-            "  {}: variance mean {:.6}, median {:.6}, max {:.6} ({:.1}x the median)",
+            "  {}: variance mean {:.6}, median {:.6}, max {:.6}{}",
             d.name,
             d.mean_variance,
             d.median_variance,
             d.max_variance,
-            d.max_variance / d.median_variance
+            times_the_median(d.max_variance, d.median_variance)
         );
         let mut order: Vec<usize> = (0..r.predictions.len()).collect();
         order.sort_by(|&a, &b| {
@@ -244,5 +253,17 @@ fn print_text(r: &Report<'_>, data: &Dataset, top: usize) {
                 p.variance[k]
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::times_the_median;
+
+    #[test]
+    fn a_zero_median_prints_no_ratio() {
+        assert_eq!(times_the_median(2.0, 0.5), " (4.0x the median)");
+        assert_eq!(times_the_median(0.0, 0.0), "");
+        assert_eq!(times_the_median(1.0, 0.0), "");
     }
 }

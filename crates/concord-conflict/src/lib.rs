@@ -53,15 +53,15 @@
 //!
 //! `cargo xtask bench conflict` (release build, 2 rayon threads), 12 Dec 2026, on the
 //! project's 2-core machine (AVX-512, so the kernel runs its AVX-512 variant), load average
-//! about 1.3. CPU seconds are all threads together. Synthetic demonstrations: smooth
+//! about 1.2. CPU seconds are all threads together. Synthetic demonstrations: smooth
 //! random-walk trajectories of 500 steps in the unit cube, `K = 2` actions.
 //!
 //! | run | wall | CPU | note |
 //! |---|---|---|---|
 //! | naive double loop, `M = 20,000`, `N = 8` | 11.0 s | 11.0 s | one thread, C `exp`, all `M^2` ordered pairs |
-//! | tiled exact, same data, same run | 0.61 s | 1.17 s | ratio 17.9 wall, 9.4 CPU; largest relative difference `2.0e-14` |
-//! | exact, `M = 100,000`, `N = 8` | 14.6 s | 28.1 s | `5.0e9` pairs, `3.4e8` pairs/s; goal 15 s |
-//! | pruned, `M = 1,000,000`, `N = 4`, `sigma = 0.01`, `t = 1e-3` | 18.2 s | 33.9 s | 1.1 % of the `5e11` pairs evaluated; bounds: `point_max` `1e-3`, `point_mean` `1.0e-3`, `matrix_mean` `9.9e-4`; goal 60 s |
+//! | tiled exact, same data, same run | 0.57 s | 1.09 s | ratio 19.2 wall, 10.1 CPU; largest relative difference `2.0e-14` |
+//! | exact, `M = 100,000`, `N = 8` | 13.9 s | 26.6 s | `5.0e9` pairs, `3.6e8` pairs/s; goal 15 s |
+//! | pruned, `M = 1,000,000`, `N = 4`, `sigma = 0.01`, `t = 1e-3` | 15.8 s | 29.1 s | 1.1 % of the `5e11` pairs evaluated; bounds: `point_max` `1e-3`, `point_mean` `1.0e-3`, `matrix_mean` `9.9e-4`; goal 60 s |
 //!
 //! The pruned run uses `sigma = 0.01`: at the default `0.1` the cutoff radius of a `1e-3`
 //! tolerance is a third of the unit cube's side, so on data filling the cube most pairs

@@ -313,9 +313,13 @@ fn gated_episode<E: Env, X: Expert>(
     let mut watched = vec![episode.state().to_vec()];
     loop {
         let state = episode.state().to_vec();
+        // The look-ahead starts with the novice's action in this state: kept for the step.
+        let mut novice_action = None;
         match in_control {
             None => {
-                let trigger = if collision_ahead(&episode, novice, config.collision_horizon)? {
+                let (action, collides) = look_ahead(&episode, novice, config.collision_horizon)?;
+                novice_action = Some(action);
+                let trigger = if collides {
                     Some(Trigger::Collision)
                 } else if stalled(&watched, config.stall_window, stall) {
                     Some(Trigger::Stall)
@@ -333,14 +337,15 @@ fn gated_episode<E: Env, X: Expert>(
                     });
                 }
             }
-            Some(held) => {
-                if held >= config.hold_steps
-                    && !collision_ahead(&episode, novice, config.collision_horizon)?
-                {
+            Some(held) if held >= config.hold_steps => {
+                let (action, collides) = look_ahead(&episode, novice, config.collision_horizon)?;
+                if !collides {
+                    novice_action = Some(action);
                     in_control = None;
                     watched = vec![state.clone()];
                 }
             }
+            Some(_) => {}
         }
         let step = match (in_control.as_mut(), interventions.last_mut()) {
             (Some(held), Some(current)) => {
@@ -351,7 +356,11 @@ fn gated_episode<E: Env, X: Expert>(
                 step
             }
             _ => {
-                let step = episode.step(&novice.predict(&state)?)?;
+                let action = match novice_action {
+                    Some(action) => action,
+                    None => novice.predict(&state)?,
+                };
+                let step = episode.step(&action)?;
                 watched.push(step.state.clone());
                 step
             }
@@ -366,24 +375,31 @@ fn gated_episode<E: Env, X: Expert>(
     }
 }
 
-/// Whether the novice, driving alone from the episode's current state, collides within
-/// `horizon` steps (a look-ahead on a copy of the episode).
-fn collision_ahead<E: Env>(
+/// The novice's action in the episode's current state, and whether the novice, driving
+/// alone from there, collides within `horizon` steps (a look-ahead on a copy of the
+/// episode).
+fn look_ahead<E: Env>(
     episode: &Episode<'_, E>,
     novice: &BcPolicy,
     horizon: usize,
-) -> Result<bool, EnvError> {
+) -> Result<(Vec<f64>, bool), EnvError> {
+    let first = novice.predict(episode.state())?;
     let mut ahead = episode.clone();
-    for _ in 0..horizon {
-        let step = ahead.step(&novice.predict(ahead.state())?)?;
+    for t in 0..horizon {
+        let action = if t == 0 {
+            first.clone()
+        } else {
+            novice.predict(ahead.state())?
+        };
+        let step = ahead.step(&action)?;
         if step.info.collision {
-            return Ok(true);
+            return Ok((first, true));
         }
         if step.done {
-            return Ok(false);
+            return Ok((first, false));
         }
     }
-    Ok(false)
+    Ok((first, false))
 }
 
 /// Whether the last `window` moves of `states` covered less than `distance`.

@@ -2,7 +2,8 @@
 
 use concord_envs::{
     BcConfig, DemonstratorConfig, Evaluation, HgDaggerConfig, NoCorrection, Obstacle2D,
-    Obstacle2DConfig, Side, behavioural_cloning, evaluate, generate_dataset, hg_dagger,
+    Obstacle2DConfig, Policy, Side, behavioural_cloning, evaluate, generate_dataset, hg_dagger,
+    rollout,
 };
 
 fn obstacle() -> Obstacle2D {
@@ -63,11 +64,12 @@ fn cloning_mixed_sides_fails_where_cloning_one_side_succeeds() {
     }
 }
 
-fn evaluation_counts(e: &Evaluation) {
+/// Every rollout ends one way, and the first one is the rollout `rollout` runs alone with
+/// the same seed (so an evaluation's episodes can be replayed one at a time).
+fn evaluation_counts<P: Policy>(e: &Evaluation, env: &Obstacle2D, policy: &P, seed: u64) {
     assert_eq!(e.successes + e.collisions + e.timeouts, e.rollouts);
     assert_eq!(e.trajectories.len(), e.rollouts);
-    let total: f64 = e.trajectories.iter().map(|t| t.total_reward()).sum();
-    assert_eq!(e.mean_reward, total / e.rollouts as f64);
+    assert_eq!(e.trajectories[0], rollout(env, policy, seed).unwrap());
 }
 
 #[test]
@@ -97,9 +99,8 @@ fn evaluation_is_the_same_for_one_and_two_threads() {
         (two.0.unwrap(), two.1.unwrap()),
     );
     assert_eq!(one, two);
-    for e in [&one.0, &one.1] {
-        evaluation_counts(e);
-    }
+    evaluation_counts(&one.0, &env, &noisy, 9);
+    evaluation_counts(&one.1, &env, &policy, 9);
     assert_eq!(one.0.successes, 25);
     // The same seed faces both policies with the same starts.
     for (a, b) in one.0.trajectories.iter().zip(&one.1.trajectories) {
