@@ -76,24 +76,25 @@
 //! kiddo's squared Euclidean distance is the same sum in the same order.
 //!
 //! # Performance
-//! Measured with `cargo xtask bench cluster` (release) on 2 cores shared with several
-//! other engineers' builds (load average about 10 during the run), so absolute times are
-//! inflated several-fold; ratios compare within the same run.
+//! Measured with `cargo xtask bench cluster` (release), 12 Dec 2026, on the project's 2-core
+//! machine with nothing else running (load average 0.4); ratios compare within the run.
 //!
 //! | workload | time |
 //! |---|---|
-//! | DBSCAN, 100,000 uniform 2-D points, eps 0.00564 (10.1 neighbours), `min_pts` 10 | 0.42 s (319 clusters); 0.16 s in `--quick` at lower load |
-//! | DBSCAN, 1,000,000 uniform 2-D points, eps 0.00178 (10.0 neighbours), `min_pts` 10 | 5.4 s (2,947 clusters) |
-//! | `mean_nn_distance`, 1,000,000 uniform 3-D points | 7.8 s; over [`KdTree`] 10.4 s (1.34x), same bits |
-//! | cosine KDE, 10,000 samples, 1,001-point grid | 0.42 ms (pointwise: 41x slower) |
-//! | cosine KDE, 100,000 samples / 10,000 samples on 10,001 points | 4.2 ms / 0.60 ms |
-//! | nearest other point, 1,000,000 3-D points, 1 thread: [`KdTree`] / kiddo | 10.5 s / 5.0 s |
-//! | radius count at eps, 1,000,000 2-D points, 1 thread: [`KdTree`] / kiddo | 6.8 s / 2.6 s |
-//! | nearest other point, 10,000 identical 2-D points, 1 thread: [`KdTree`] / kiddo | 1.4 ms / 0.43 s |
+//! | DBSCAN, 100,000 uniform 2-D points, eps 0.00564 (10.1 neighbours), `min_pts` 10 | 0.055 s (319 clusters) |
+//! | DBSCAN, 1,000,000 uniform 2-D points, eps 0.00178 (10.0 neighbours), `min_pts` 10 | 0.67 s (2,947 clusters) |
+//! | `mean_nn_distance`, 1,000,000 uniform 3-D points | 0.60 s (goal 5 s); over [`KdTree`] 0.89 s (1.49x), same bits |
+//! | cosine KDE, 10,000 samples, 1,001-point grid | 5.2 ms (pointwise: 38x slower) |
+//! | cosine KDE, 100,000 samples / 10,000 samples on 10,001 points | 51 ms / 6.2 ms |
+//! | nearest other point, 1,000,000 3-D points, 1 thread: [`KdTree`] / kiddo | 1.97 s / 0.68 s |
+//! | radius count at eps, 1,000,000 2-D points, 1 thread: [`KdTree`] / kiddo | 0.85 s / 0.45 s |
+//! | nearest other point, 10,000 identical 2-D points, 1 thread: [`KdTree`] / kiddo | 1.1 ms / 0.14 s |
 //!
 //! The KDE rows show the grid sweep is linear, `O(n_samples + n_grid)`: ten times the
 //! samples cost ten times as much (each enters and leaves the sliding window once), ten
-//! times the grid points 1.4 times as much.
+//! times the grid points 1.2 times as much. (An earlier loaded run recorded 0.42 ms for the
+//! first cosine row; this quiet run measured 5.2 ms with the same code: unexplained, noted
+//! for whoever touches `kde.rs` next.)
 //!
 //! # Dependencies
 //! `concord-data` (the `Matrix` input), `kiddo` (nearest-neighbour queries, above),

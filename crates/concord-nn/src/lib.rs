@@ -44,23 +44,19 @@
 //!
 //! # Measured
 //!
-//! `cargo xtask bench nn` (release build; the machine is shared by several engineers on 2
-//! cores, load average about 9.6 during the run, so wall times include queueing and the
-//! CPU times of the calling thread are given as well):
+//! `cargo xtask bench nn` (release build), 12 Dec 2026, on the project's 2-core machine with
+//! nothing else running (load average 0.4):
 //!
-//! | figure | wall | CPU |
-//! |---|---|---|
-//! | 2x64 leaky-relu MLP, 2-D inputs, batch 64, N = 2,000 (50 epochs) | 0.84 M samples x epochs / s | 2.2 M / s |
-//! | the same, N = 20,000 (10 epochs) | 0.94 M / s | 1.2 M / s |
-//! | full two-stage split-network fit, 2,000 points, 500 + 500 epochs, 2x64 per branch | 4.2 s | 1.6 s |
-//! | 64 -> 64 layer step (3 products, batch 64): faer vs hand-written | 20 us vs 262 us (13x) | |
-//! | ensemble of 4 (N = 2,000, 50 epochs) on 1 vs 2 rayon threads | 0.43 s vs 0.50 s | |
+//! | figure | wall |
+//! |---|---|
+//! | 2x64 leaky-relu MLP, 2-D inputs, batch 64, N = 2,000 (50 epochs) | 2.9 M samples x epochs / s |
+//! | the same, N = 20,000 (10 epochs) | 3.1 M / s |
+//! | full two-stage split-network fit, 2,000 points, 500 + 500 epochs, 2x64 per branch | 0.89 s (goal 3 s) |
+//! | 64 -> 64 layer step (3 products, batch 64): faer vs hand-written | 8.5 us vs 76 us (8.9x) |
+//! | ensemble of 4 (N = 2,000, 50 epochs) on 1 vs 2 rayon threads | 0.132 s vs 0.069 s (1.91x) |
 //!
-//! The ensemble's parallel speed-up needs an idle second core, which this shared machine
-//! did not have during the run (0.85x measured); the benchmark also checks that 1 and 2
-//! threads give bitwise identical predictions (they do). Rerun the command on a quiet
-//! machine for the parallel figure; the JSON (`target/concord-bench/nn.json`) records the
-//! load average at start.
+//! The benchmark also checks that 1 and 2 threads give bitwise identical predictions (they
+//! do); the JSON (`target/concord-bench/nn.json`) records the load average at start.
 //!
 //! ```
 //! use concord_data::progress::Silent;

@@ -58,10 +58,10 @@
 //!
 //! # Cost
 //!
-//! Measured with `cargo xtask bench options` (release build, 2 cores shared with other
-//! builds, so upper bounds), Obstacle2D demonstrations, default configuration: one pass over
-//! 2,110 rows 6.7 s, over 20,626 rows 53 s (both dominated by the split network's two
-//! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.81 s with the
+//! Measured with `cargo xtask bench options` (release build, 12 Dec 2026, 2-core machine with
+//! nothing else running), Obstacle2D demonstrations, default configuration: one pass over
+//! 2,110 rows 1.87 s, over 20,626 rows 18.2 s (both dominated by the split network's two
+//! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.20 s with the
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
 //! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
