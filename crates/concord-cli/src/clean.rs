@@ -35,7 +35,7 @@ use serde::Serialize;
 
 use crate::args::DataArgs;
 use crate::uncertainty::training;
-use crate::{CliError, print_json, progress};
+use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -161,12 +161,7 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         before_after: &outcome,
         passes,
     };
-    if args.json {
-        print_json(&summary)
-    } else {
-        print_text(&summary);
-        Ok(())
-    }
+    print_report(args.json, &summary, print_text)
 }
 
 fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {

@@ -45,7 +45,7 @@ use concord_conflict::{
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::{CliError, print_json, progress};
+use crate::{CliError, print_report, progress};
 
 /// Arguments of `concord conflict`.
 #[derive(Args, Debug)]
@@ -121,12 +121,7 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
         dimensions: report.dimensions.iter().map(Dimension::new).collect(),
         joint: report.joint.as_ref().map(Dimension::new),
     };
-    if args.json {
-        print_json(&output)
-    } else {
-        print_text(&output);
-        Ok(())
-    }
+    print_report(args.json, &output, print_text)
 }
 
 fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {

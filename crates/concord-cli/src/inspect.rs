@@ -5,7 +5,7 @@ use concord_data::{ActionDim, ColumnSummary, Dataset};
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::{CliError, print_json};
+use crate::{CliError, print_report};
 
 /// Arguments of `concord inspect`.
 #[derive(Args, Debug)]
@@ -48,12 +48,7 @@ struct NamedDim<'a> {
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let data = args.data.read()?;
     let report = report(&args.data.file.display().to_string(), &data);
-    if args.json {
-        print_json(&report)
-    } else {
-        print_text(&report);
-        Ok(())
-    }
+    print_report(args.json, &report, print_text)
 }
 
 fn report<'a>(file: &str, data: &'a Dataset) -> Report<'a> {

@@ -127,8 +127,18 @@ fn main() -> ExitCode {
 }
 
 /// Prints a value as pretty JSON on stdout.
-fn print_json(value: &impl serde::Serialize) -> Result<(), CliError> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| CliError::Output(e.to_string()))?;
-    println!("{text}");
+/// Prints `value` as pretty JSON with `--json`, otherwise as `text` renders it.
+fn print_report<T: serde::Serialize>(
+    json: bool,
+    value: &T,
+    text: impl FnOnce(&T),
+) -> Result<(), CliError> {
+    if json {
+        let text =
+            serde_json::to_string_pretty(value).map_err(|e| CliError::Output(e.to_string()))?;
+        println!("{text}");
+    } else {
+        text(value);
+    }
     Ok(())
 }

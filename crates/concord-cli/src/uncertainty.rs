@@ -36,7 +36,7 @@ use concord_uncertainty::{Method, Prediction, Training, UncertaintyError};
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::{CliError, print_json, progress};
+use crate::{CliError, print_report, progress};
 
 /// Arguments of `concord uncertainty`.
 #[derive(Args, Debug)]
@@ -119,12 +119,7 @@ pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
         dimensions: dimensions(&data, &prediction),
         predictions: rows(&data, &prediction),
     };
-    if args.json {
-        print_json(&report)
-    } else {
-        print_text(&report, &data, args.top);
-        Ok(())
-    }
+    print_report(args.json, &report, |r| print_text(r, &data, args.top))
 }
 
 /// The schedule of `--epochs E --seed S`: exactly `E` epochs (per stage), or the library

@@ -222,3 +222,9 @@ impl<'e, E: Env> Episode<'e, E> {
 pub(crate) fn uniform(rng: &mut ChaCha8Rng, low: f64, high: f64) -> f64 {
     low + (high - low) * rng.random::<f64>()
 }
+
+/// One step of `action` from `from`, for the environments' unit tests.
+#[cfg(test)]
+pub(crate) fn one_step<E: Env, const N: usize>(env: &E, from: [f64; N], action: [f64; N]) -> Step {
+    env.reset_to(&from).unwrap().step(&action).unwrap()
+}

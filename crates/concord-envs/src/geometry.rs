@@ -31,6 +31,11 @@ impl<const N: usize> Aabb<N> {
         (0..N).all(|i| p[i] >= self.low[i] && p[i] <= self.high[i])
     }
 
+    /// Whether `inner` lies wholly inside this box (boundaries may touch).
+    pub(crate) fn contains_box(&self, inner: &Self) -> bool {
+        self.contains(&inner.low) && self.contains(&inner.high)
+    }
+
     /// Whether the straight move from `a` to `b` touches the box anywhere, not only at its
     /// end: a fast move must not cut through a corner (slab method).
     pub(crate) fn touches_segment(&self, a: &[f64; N], b: &[f64; N]) -> bool {
@@ -68,6 +73,13 @@ mod tests {
         let b = unit_square();
         assert!(b.contains(&[0.4, 0.6]));
         assert!(!b.contains(&[0.39, 0.5]));
+    }
+
+    #[test]
+    fn contains_box_needs_both_corners_inside() {
+        let b = unit_square();
+        assert!(b.contains_box(&Aabb::around([0.5, 0.5], [0.1, 0.05])));
+        assert!(!b.contains_box(&Aabb::around([0.55, 0.5], [0.1, 0.05])));
     }
 
     #[test]

@@ -87,7 +87,7 @@ impl Obstacle2D {
         ensure_positive(hw, Self::NAME, "obstacle_half_width")?;
         let obstacle = Aabb::around(config.obstacle_centre, [hw, hw]);
         ensure(
-            arena.contains(&obstacle.low()) && arena.contains(&obstacle.high()),
+            arena.contains_box(&obstacle),
             Self::NAME,
             "obstacle_centre",
             || {
@@ -231,13 +231,10 @@ impl Expert for ObstacleExpert {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::one_step;
 
     fn env() -> Obstacle2D {
         Obstacle2D::new(Obstacle2DConfig::default()).unwrap()
-    }
-
-    fn one_step(env: &Obstacle2D, from: [f64; 2], action: [f64; 2]) -> crate::Step {
-        env.reset_to(&from).unwrap().step(&action).unwrap()
     }
 
     #[test]

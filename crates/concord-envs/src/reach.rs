@@ -121,9 +121,7 @@ impl Reach3D {
         )?;
         let start = Aabb::around(config.start_centre, spread);
         ensure(
-            workspace.contains(&start.low())
-                && workspace.contains(&start.high())
-                && start.high()[1] < obstacle.low()[1],
+            workspace.contains_box(&start) && start.high()[1] < obstacle.low()[1],
             Self::NAME,
             "start_centre",
             || "the start region must lie inside the workspace, before the box".into(),
@@ -297,6 +295,7 @@ impl Expert for ReachExpert {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::one_step;
 
     fn env() -> Reach3D {
         Reach3D::new(Reach3DConfig::default()).unwrap()
@@ -305,11 +304,7 @@ mod tests {
     #[test]
     fn vertical_motion_is_locked_by_default() {
         let env = env();
-        let step = env
-            .reset_to(&[0.0, -0.8, 0.0])
-            .unwrap()
-            .step(&[0.5, 1.0, 1.0])
-            .unwrap();
+        let step = one_step(&env, [0.0, -0.8, 0.0], [0.5, 1.0, 1.0]);
         assert!((step.state[0] - 0.02).abs() < 1e-12);
         assert!((step.state[1] + 0.76).abs() < 1e-12);
         assert_eq!(step.state[2], 0.0);
@@ -318,51 +313,27 @@ mod tests {
             ..Reach3DConfig::default()
         })
         .unwrap();
-        let step = free
-            .reset_to(&[0.0, -0.8, 0.0])
-            .unwrap()
-            .step(&[0.0, 0.0, 1.0])
-            .unwrap();
+        let step = one_step(&free, [0.0, -0.8, 0.0], [0.0, 0.0, 1.0]);
         assert!((step.state[2] - 0.04).abs() < 1e-12);
     }
 
     #[test]
     fn the_box_and_the_workspace_collide() {
         let env = env();
-        let hit = env
-            .reset_to(&[0.0, -0.12, 0.0])
-            .unwrap()
-            .step(&[0.0, 1.0, 0.0])
-            .unwrap();
+        let hit = one_step(&env, [0.0, -0.12, 0.0], [0.0, 1.0, 0.0]);
         assert!(hit.info.collision && hit.done);
-        let beside = env
-            .reset_to(&[0.3, -0.12, 0.0])
-            .unwrap()
-            .step(&[0.0, 1.0, 0.0])
-            .unwrap();
+        let beside = one_step(&env, [0.3, -0.12, 0.0], [0.0, 1.0, 0.0]);
         assert!(!beside.done);
-        let wall = env
-            .reset_to(&[0.99, 0.5, 0.0])
-            .unwrap()
-            .step(&[1.0, 0.0, 0.0])
-            .unwrap();
+        let wall = one_step(&env, [0.99, 0.5, 0.0], [1.0, 0.0, 0.0]);
         assert!(wall.info.collision);
     }
 
     #[test]
     fn entering_the_goal_sphere_succeeds() {
         let env = env();
-        let step = env
-            .reset_to(&[0.05, 0.7, 0.0])
-            .unwrap()
-            .step(&[0.0, 1.0, 0.0])
-            .unwrap();
+        let step = one_step(&env, [0.05, 0.7, 0.0], [0.0, 1.0, 0.0]);
         assert!(step.info.success && step.reward == 99.0);
-        let miss = env
-            .reset_to(&[0.1, 0.7, 0.0])
-            .unwrap()
-            .step(&[0.0, 1.0, 0.0])
-            .unwrap();
+        let miss = one_step(&env, [0.1, 0.7, 0.0], [0.0, 1.0, 0.0]);
         assert!(!miss.done, "0.1 to the side is outside the 0.08 sphere");
     }
 

@@ -95,10 +95,11 @@ fn rollout_stream<E: Env, P: Policy>(
     loop {
         let action = policy.act(&mut memory, episode.state(), &mut rng)?;
         let step = episode.step(&action)?;
+        let outcome = step.info.outcome();
         states.push(step.state);
-        actions.push(step.info.action.clone());
+        actions.push(step.info.action);
         rewards.push(step.reward);
-        if let Some(outcome) = step.info.outcome() {
+        if let Some(outcome) = outcome {
             let trajectory = Trajectory {
                 states,
                 actions,

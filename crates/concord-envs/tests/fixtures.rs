@@ -28,15 +28,27 @@ fn assert_same_rows(read: &Dataset, generated: &Dataset) {
     assert_eq!(read.step(), generated.step());
 }
 
+/// The CSV fixture `name`, checked to name its columns `states` and `actions` and to hold
+/// the rows of `generated`.
+fn read_csv_like(generated: &Dataset, name: &str, states: &[&str], actions: &[&str]) -> Dataset {
+    let csv = read(name);
+    assert_eq!(csv.state_names(), states);
+    assert_eq!(csv.action_names(), actions);
+    assert_same_rows(&csv, generated);
+    csv
+}
+
 #[test]
 fn obstacle2d_fixtures_match_the_generator() {
     let env = Obstacle2D::new(Obstacle2DConfig::default()).unwrap();
     let demonstrator = env.demonstrator(DemonstratorConfig::default()).unwrap();
     let generated = generate_dataset(&env, &demonstrator, 20, 1).unwrap();
-    let csv = read("obstacle2d_demos.csv");
-    assert_eq!(csv.state_names(), ["x", "y"]);
-    assert_eq!(csv.action_names(), ["a_x", "a_y"]);
-    assert_same_rows(&csv, &generated);
+    let csv = read_csv_like(
+        &generated,
+        "obstacle2d_demos.csv",
+        &["x", "y"],
+        &["a_x", "a_y"],
+    );
     assert!(
         csv.action_space()
             .dims()
@@ -56,8 +68,5 @@ fn twogoal1d_fixture_matches_the_generator() {
     let env = TwoGoal1D::new(TwoGoal1DConfig::default()).unwrap();
     let demonstrator = env.demonstrator(DemonstratorConfig::default()).unwrap();
     let generated = generate_dataset(&env, &demonstrator, 20, 1).unwrap();
-    let csv = read("twogoal1d_demos.csv");
-    assert_eq!(csv.state_names(), ["x"]);
-    assert_eq!(csv.action_names(), ["a_x"]);
-    assert_same_rows(&csv, &generated);
+    read_csv_like(&generated, "twogoal1d_demos.csv", &["x"], &["a_x"]);
 }

@@ -8,6 +8,7 @@ use std::time::Instant;
 use concord_cluster::{Bandwidth, Grid, KdTree, Kde, KdeConfig, Kernel, dbscan, mean_nn_distance};
 use concord_data::Matrix;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use serde_json::{Value, json};
 
 use super::{Options, best_of};
@@ -15,19 +16,10 @@ use super::{Options, best_of};
 /// DBSCAN's `min_pts` at about 10 expected neighbours: about half the points are core.
 const MIN_PTS: usize = 10;
 
-/// A splitmix64 stream of values in `[0, 1)`, so every run sees the same points.
+/// `n` seeded values uniform in `[0, 1)`, so every run sees the same points.
 fn uniform(n: usize, seed: u64) -> Vec<f64> {
-    let mut state = seed;
-    (0..n)
-        .map(|_| {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        })
-        .collect()
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| rng.random_range(0.0..1.0)).collect()
 }
 
 fn uniform_states(rows: usize, cols: usize, seed: u64) -> Result<Matrix, String> {

@@ -62,18 +62,21 @@ struct Fitted {
     at_data: Estimate,
 }
 
-/// Records the demonstrations of `demonstrator` in `env`, then fits.
+/// Records the demonstrations of `env`'s default demonstrator, which `demonstrator` (e.g.
+/// `TwoGoal1D::demonstrator`) builds, then fits.
 fn fitted<E, X>(
-    env: &E,
-    demonstrator: Result<Demonstrator<X>, EnvError>,
+    env: Result<E, EnvError>,
+    demonstrator: impl Fn(&E, DemonstratorConfig) -> Result<Demonstrator<X>, EnvError>,
     options: &Options,
 ) -> Result<Fitted, String>
 where
     E: Env + Sync,
     X: Expert + Sync,
 {
-    let demonstrator = demonstrator.map_err(|e| e.to_string())?;
-    let data = generate_dataset(env, &demonstrator, TRAJECTORIES, DATASET_SEED)
+    let env = env.map_err(|e| e.to_string())?;
+    let demonstrator =
+        demonstrator(&env, DemonstratorConfig::default()).map_err(|e| e.to_string())?;
+    let data = generate_dataset(&env, &demonstrator, TRAJECTORIES, DATASET_SEED)
         .map_err(|e| e.to_string())?;
     let conflict = point_max_conflicts(data.states(), data.actions())?;
     let mut net = split_network(options);
@@ -106,12 +109,7 @@ fn ratio_check(claim: &str, ratio: f64) -> Check {
 /// Fig. 3.7: TwoGoal1D; the conflicts lie across the start interval.
 pub fn fig3_7(options: &Options) -> Result<Reproduced, String> {
     let config = TwoGoal1DConfig::default();
-    let env = TwoGoal1D::new(config).map_err(|e| e.to_string())?;
-    let f = fitted(
-        &env,
-        env.demonstrator(DemonstratorConfig::default()),
-        options,
-    )?;
+    let f = fitted(TwoGoal1D::new(config), TwoGoal1D::demonstrator, options)?;
     let x = f.state(0);
     let a = f.action(0);
     // The start interval, and the rest of the line beyond one step of slack.
@@ -198,12 +196,7 @@ pub fn fig3_7(options: &Options) -> Result<Reproduced, String> {
 /// Fig. 3.8: Obstacle2D; the lateral actions contradict where the sidesteps begin.
 pub fn fig3_8(options: &Options) -> Result<Reproduced, String> {
     let config = Obstacle2DConfig::default();
-    let env = Obstacle2D::new(config).map_err(|e| e.to_string())?;
-    let f = fitted(
-        &env,
-        env.demonstrator(DemonstratorConfig::default()),
-        options,
-    )?;
+    let f = fitted(Obstacle2D::new(config), Obstacle2D::demonstrator, options)?;
     let x = f.state(0);
     let y = f.state(1);
     let a = f.action(0);

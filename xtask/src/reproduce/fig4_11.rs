@@ -10,27 +10,36 @@
 //! actions, (c)/(d) the policy cloned from them, (e)/(f) the CVA's normalised conflict,
 //! (g)/(h) the corrected demonstrations, (i)/(j) the policy cloned from those.
 
-use concord_envs::{DemonstratorConfig, Env, Reach3D, Reach3DConfig, generate_dataset};
+use concord_data::Dataset;
+use concord_envs::{BcPolicy, Env, Reach3D, Reach3DConfig};
 use concord_options::Detector;
-use concord_plot::Figure;
+use concord_plot::{Figure, Panel};
 use serde_json::json;
 
 use super::oc_figures::{
-    self, GRID, Operation, action_panel, commitment, conflict_rows, contrast, prediction_panel,
-    round, score_scale, state_panel,
+    self, GRID, Operation, action_panel, benchmark_data, commitment, conflict_rows, contrast,
+    prediction_panel, resolved_check, round, score_scale, state_panel,
 };
 use super::{Check, Options, Reproduced};
 
 /// The CVA's state kernel width (as Fig. 4.9).
 const SIGMA: f64 = 0.05;
 
+/// The panels of `policy` over `data`'s states, one per action dimension.
+fn policy_panels(
+    title: &mut dyn FnMut(&str, usize) -> String,
+    what: &str,
+    data: &Dataset,
+    policy: &BcPolicy,
+) -> Result<Vec<Panel>, String> {
+    (0..2)
+        .map(|k| prediction_panel(&title(what, k), data, policy, k, GRID))
+        .collect()
+}
+
 pub fn run(_options: &Options) -> Result<Reproduced, String> {
     let env = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
-    let mixed = env
-        .demonstrator(DemonstratorConfig::default())
-        .map_err(|e| e.to_string())?;
-    let data = generate_dataset(&env, &mixed, concord_envs::BENCHMARK_TRAJECTORIES, 1)
-        .map_err(|e| e.to_string())?;
+    let data = benchmark_data(&env, Reach3D::demonstrator)?;
     let op = Operation::new(
         env.spec(),
         data,
@@ -40,38 +49,27 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
     let mut panels = Vec::new();
     let letters = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"];
     let mut letter = letters.iter();
-    let mut next = || letter.next().copied().unwrap_or("?");
+    let names = run.data.action_names();
+    // Each panel's title: its letter, what it shows, and the action dimension.
+    let mut title = |what: &str, k: usize| {
+        format!(
+            "({}) {what}, {}",
+            letter.next().copied().unwrap_or("?"),
+            names[k]
+        )
+    };
     for k in 0..2 {
-        panels.push(action_panel(
-            &format!(
-                "({}) demonstrations, {}",
-                next(),
-                run.data.action_names()[k]
-            ),
-            &run.data,
-            k,
-        ));
+        panels.push(action_panel(&title("demonstrations", k), &run.data, k));
     }
-    for k in 0..2 {
-        panels.push(prediction_panel(
-            &format!(
-                "({}) policy cloned from (a)/(b), {}",
-                next(),
-                run.data.action_names()[k]
-            ),
-            &run.data,
-            &op.dirty,
-            k,
-            GRID,
-        )?);
-    }
+    panels.extend(policy_panels(
+        &mut title,
+        "policy cloned from (a)/(b)",
+        &run.data,
+        &op.dirty,
+    )?);
     for k in 0..2 {
         panels.push(state_panel(
-            &format!(
-                "({}) conflict value, {}",
-                next(),
-                run.data.action_names()[k]
-            ),
+            &title("conflict value", k),
             &run.data,
             "CVA per-point maximum",
             &run.scores(k),
@@ -80,28 +78,17 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
     }
     for k in 0..2 {
         panels.push(action_panel(
-            &format!(
-                "({}) corrected demonstrations, {}",
-                next(),
-                run.data.action_names()[k]
-            ),
+            &title("corrected demonstrations", k),
             &run.cleaned.data,
             k,
         ));
     }
-    for k in 0..2 {
-        panels.push(prediction_panel(
-            &format!(
-                "({}) policy cloned from (g)/(h), {}",
-                next(),
-                run.data.action_names()[k]
-            ),
-            &run.data,
-            &op.clean,
-            k,
-            GRID,
-        )?);
-    }
+    panels.extend(policy_panels(
+        &mut title,
+        "policy cloned from (g)/(h)",
+        &run.data,
+        &op.clean,
+    )?);
     let lateral = &run.outcome.dimensions[0];
     let forward = &run.outcome.dimensions[1];
     let conflict = conflict_rows(&run.data, &run.rule, 0)?;
@@ -111,11 +98,9 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
         commitment(&op.clean, &run.data, &conflict, 0)?,
     );
     let checks = vec![
-        Check::new(
+        resolved_check(
             "(g) in the first action dimension the conflicts between +1 and -1 are replaced: opposing a_x pairs before -> after",
-            json!({ "before": lateral.pairs_before, "after": lateral.remaining }),
-            "before > 0, after = 0",
-            lateral.pairs_before > 0 && lateral.remaining == 0,
+            lateral,
         ),
         Check::new(
             "(h) the second action dimension is left without opposing conflicts: opposing a_y pairs after",

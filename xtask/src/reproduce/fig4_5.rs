@@ -8,14 +8,14 @@
 //! cover them and the corrected set has none left.
 
 use concord_data::Dataset;
-use concord_envs::{
-    BcPolicy, DemonstratorConfig, Env, TwoGoal1D, TwoGoal1DConfig, generate_dataset,
-};
+use concord_envs::{BcPolicy, Env, TwoGoal1D, TwoGoal1DConfig};
 use concord_plot::{Axis, Colour, Figure, Layer, Panel};
 use serde_json::json;
 
 use super::fig4_6::{contained_check, operation_checks};
-use super::oc_figures::{self, Operation, conflict_rows, points, round, score_scale};
+use super::oc_figures::{
+    self, Operation, benchmark_data, conflict_rows, points, round, score_scale,
+};
 use super::{Check, Options, Reproduced};
 
 const K: usize = 0;
@@ -82,11 +82,7 @@ fn policy_panel(title: &str, policy: &BcPolicy, data: &Dataset) -> Result<Panel,
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = TwoGoal1D::new(TwoGoal1DConfig::default()).map_err(|e| e.to_string())?;
-    let either = env
-        .demonstrator(DemonstratorConfig::default())
-        .map_err(|e| e.to_string())?;
-    let data = generate_dataset(&env, &either, concord_envs::BENCHMARK_TRAJECTORIES, 1)
-        .map_err(|e| e.to_string())?;
+    let data = benchmark_data(&env, TwoGoal1D::demonstrator)?;
     let op = Operation::new(env.spec(), data, oc_figures::split_config(options.quick))?;
     let run = &op.run;
     let (mut checks, data) = operation_checks(&op, K, "uncertainty")?;

@@ -12,7 +12,8 @@ use concord_plot::Figure;
 use serde_json::json;
 
 use super::oc_figures::{
-    self, Operation, changed_rows, commitment, conflict_rows, contrast, obstacle_ue, round,
+    self, Operation, changed_rows, commitment, conflict_rows, contrast, obstacle_ue,
+    resolved_check, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -46,13 +47,11 @@ pub(super) fn operation_checks(
             ">= 3",
             ratio >= 3.0,
         ),
-        Check::new(
+        resolved_check(
             format!(
                 "(e) the option classes resolve every conflict: opposing pairs of {name} before -> after"
             ),
-            json!({ "before": dim.pairs_before, "after": dim.remaining }),
-            "before > 0, after = 0",
-            dim.pairs_before > 0 && dim.remaining == 0,
+            dim,
         ),
         Check::new(
             format!("(e) no row outside the option classes changes its {name}"),

@@ -14,8 +14,8 @@ use concord_plot::Figure;
 use serde_json::json;
 
 use super::oc_figures::{
-    self, GRID, action_panel, changed_rows, clone_policy, commitment, conflict_rows, obstacle,
-    obstacle_data, outcome_json, prediction_panel, round,
+    self, GRID, action_panel, benchmark_data, changed_rows, clone_policy, commitment,
+    conflict_rows, obstacle, outcome_json, prediction_panel, resolved_check, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -27,7 +27,7 @@ const SNAPSHOTS: [usize; 4] = [5, 10, 15, 20];
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = obstacle()?;
-    let data = obstacle_data(&env)?;
+    let data = benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?;
     let config = oc_figures::split_config(options.quick);
     let mut cleaner = IterativeCleaner::new(config).map_err(|e| e.to_string())?;
     let mut panels = vec![action_panel(
@@ -92,11 +92,9 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         GRID,
     )?);
     let checks = vec![
-        Check::new(
+        resolved_check(
             "after all demonstrations the corrections are consistent: opposing pairs of a_x in the aggregate, before -> after the last pass",
-            json!({ "before": dim.pairs_before, "after": dim.remaining }),
-            "before > 0, after = 0",
-            dim.pairs_before > 0 && dim.remaining == 0,
+            dim,
         ),
         Check::new(
             "the last pass changes values only where the conflicts are: a_x values changed outside O against |O|",

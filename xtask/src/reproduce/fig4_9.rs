@@ -15,7 +15,7 @@ use serde_json::json;
 
 use super::fig4_6::operation_checks;
 use super::oc_figures::{
-    self, Operation, normalised_scores, obstacle, obstacle_data, obstacle_ue, outcome_json, round,
+    self, Operation, benchmark_data, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -54,7 +54,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let config = oc_figures::config(Detector::CvaMax { sigma: SIGMA });
     let op = Operation::new(
         concord_envs::Env::spec(&env),
-        obstacle_data(&env)?,
+        benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
         config.clone(),
     )?;
     let (mut checks, data) = operation_checks(&op, K, "conflict value")?;

@@ -8,13 +8,18 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use concord_data::progress::Silent;
 use concord_data::{Dataset, Normaliser};
-use concord_envs::{BcConfig, BcPolicy, EnvSpec, behavioural_cloning, conflict_rule};
+use concord_envs::{
+    BENCHMARK_TRAJECTORIES, BcConfig, BcPolicy, Demonstrator, DemonstratorConfig, Env, EnvError,
+    EnvSpec, Expert, behavioural_cloning, conflict_rule, generate_dataset,
+};
 use concord_options::{
-    Cleaned, Detector, OptionClassConfig, Outcome, PairRule, Training, correction_outcome,
-    opposing_pairs, option_classes,
+    Cleaned, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule, Training,
+    correction_outcome, opposing_pairs, option_classes,
 };
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
+
+use super::Check;
 
 /// Seed of the Option Class detector and of every cloned policy in these figures.
 pub const SEED: u64 = 1;
@@ -418,13 +423,29 @@ pub fn obstacle() -> Result<concord_envs::Obstacle2D, String> {
         .map_err(|e| e.to_string())
 }
 
-/// The figures' Obstacle2D demonstrations: benchmark set 1 (20 random-side trajectories).
-pub fn obstacle_data(env: &concord_envs::Obstacle2D) -> Result<Dataset, String> {
-    let mixed = env
-        .demonstrator(concord_envs::DemonstratorConfig::default())
-        .map_err(|e| e.to_string())?;
-    concord_envs::generate_dataset(env, &mixed, concord_envs::BENCHMARK_TRAJECTORIES, 1)
-        .map_err(|e| e.to_string())
+/// The figures' demonstrations in `env`: benchmark set 1 (20 trajectories) of its default,
+/// random-side demonstrator, which `demonstrator` (e.g. `Obstacle2D::demonstrator`) builds.
+pub fn benchmark_data<E, X>(
+    env: &E,
+    demonstrator: impl Fn(&E, DemonstratorConfig) -> Result<Demonstrator<X>, EnvError>,
+) -> Result<Dataset, String>
+where
+    E: Env + Sync,
+    X: Expert + Sync,
+{
+    let mixed = demonstrator(env, DemonstratorConfig::default()).map_err(|e| e.to_string())?;
+    generate_dataset(env, &mixed, BENCHMARK_TRAJECTORIES, 1).map_err(|e| e.to_string())
+}
+
+/// The claim that the correction resolved every conflict of one dimension: counted pairs
+/// before the correction, none after.
+pub fn resolved_check(claim: impl Into<String>, dim: &DimensionOutcome) -> Check {
+    Check::new(
+        claim,
+        json!({ "before": dim.pairs_before, "after": dim.remaining }),
+        "before > 0, after = 0",
+        dim.pairs_before > 0 && dim.remaining == 0,
+    )
 }
 
 static OBSTACLE_UE: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
@@ -434,8 +455,8 @@ pub fn obstacle_ue(quick: bool) -> Result<Arc<Operation>, String> {
     cached(&OBSTACLE_UE, quick, || {
         let env = obstacle()?;
         Operation::new(
-            concord_envs::Env::spec(&env),
-            obstacle_data(&env)?,
+            env.spec(),
+            benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
             split_config(quick),
         )
     })

@@ -118,6 +118,23 @@ pub(super) fn parameters(quick: bool) -> serde_json::Value {
     })
 }
 
+/// The claim that `bar` holds in every dataset: it did in `held` of them; `values` are the
+/// per-set measurements shown with the count.
+pub(super) fn every_set(
+    claim: &str,
+    held: usize,
+    (key, values): (&str, &[f64]),
+    bar: &str,
+) -> Check {
+    let n = values.len();
+    Check::new(
+        claim,
+        json!({ "sets": format!("{held} of {n}"), key: values }),
+        format!("{bar} in {n} of {n}"),
+        held == n,
+    )
+}
+
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let rows = rows(options.quick)?;
     let n = rows.len();
@@ -134,11 +151,11 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         .map(|r| round(r.clean[0].mean / r.dirty[0].mean))
         .collect();
     let checks = vec![
-        Check::new(
+        every_set(
             "the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
-            json!({ "sets": format!("{lower_mean} of {n}"), "clean_over_dirty": ratios }),
-            format!("clean < dirty in {n} of {n}"),
-            lower_mean == n,
+            lower_mean,
+            ("clean_over_dirty", &ratios),
+            "clean < dirty",
         ),
         Check::new(
             "the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",

@@ -4,12 +4,11 @@
 use serde_json::json;
 
 use super::oc_figures::round;
-use super::table4_1::{parameters, rows, table};
-use super::{Check, Options, Reproduced};
+use super::table4_1::{every_set, parameters, rows, table};
+use super::{Options, Reproduced};
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let rows = rows(options.quick)?;
-    let n = rows.len();
     let change: Vec<f64> = rows
         .iter()
         .map(|r| round((r.clean[1].mean - r.dirty[1].mean).abs() / r.dirty[1].mean))
@@ -21,17 +20,17 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         .collect();
     let same_max = max_change.iter().filter(|&&c| c <= 0.05).count();
     let checks = vec![
-        Check::new(
+        every_set(
             "the difference between dirty and clean mean conflict in a_y is negligible: relative change",
-            json!({ "sets": format!("{negligible} of {n}"), "relative_change": change }),
-            format!("<= 0.1 in {n} of {n}"),
-            negligible == n,
+            negligible,
+            ("relative_change", &change),
+            "<= 0.1",
         ),
-        Check::new(
+        every_set(
             "the maximum conflict in a_y stays as it was (thesis: 0.71455 before and after)",
-            json!({ "sets": format!("{same_max} of {n}"), "absolute_change": max_change }),
-            format!("<= 0.05 in {n} of {n}"),
-            same_max == n,
+            same_max,
+            ("absolute_change", &max_change),
+            "<= 0.05",
         ),
     ];
     Ok(Reproduced {

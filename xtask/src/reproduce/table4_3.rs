@@ -67,52 +67,78 @@ struct Row {
     cleaned: Agent,
 }
 
-fn twins<E: Env + Sync>(env: &E, data: &Dataset, seed: u64, bc: &BcConfig) -> Result<Row, String> {
+/// One dataset after the Option Class step, and what the step did to it.
+struct Cleaning<'a> {
+    seed: u64,
+    dirty: &'a Dataset,
+    cleaned: Dataset,
+    option_classes: usize,
+    changed_values: usize,
+    conflict_set: usize,
+    pairs_remaining: usize,
+}
+
+fn clean<'a, E: Env>(env: &E, seed: u64, dirty: &'a Dataset) -> Result<Cleaning<'a>, String> {
     let config = OptionClassConfig {
         seed,
         ..OptionClassConfig::default()
     };
-    let cleaned = option_classes(data, &config, &Silent).map_err(|e| e.to_string())?;
-    let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
-    let outcome = correction_outcome(data, &cleaned.data, &rule).map_err(|e| e.to_string())?;
+    let cleaned = option_classes(dirty, &config, &Silent).map_err(|e| e.to_string())?;
+    let rule = conflict_rule(env.spec(), dirty).map_err(|e| e.to_string())?;
+    let outcome = correction_outcome(dirty, &cleaned.data, &rule).map_err(|e| e.to_string())?;
+    Ok(Cleaning {
+        seed,
+        dirty,
+        option_classes: cleaned.report.classes.len(),
+        changed_values: cleaned.report.changes.len(),
+        conflict_set: outcome.conflict_set,
+        pairs_remaining: outcome.remaining,
+        cleaned: cleaned.data,
+    })
+}
+
+fn twins<E: Env + Sync>(env: &E, c: &Cleaning<'_>, bc: &BcConfig) -> Result<Row, String> {
     let agent = |d: &Dataset| -> Result<Agent, String> {
-        let policy = behavioural_cloning(d, bc, seed).map_err(|e| e.to_string())?;
+        let policy = behavioural_cloning(d, bc, c.seed).map_err(|e| e.to_string())?;
         let evaluation =
             evaluate(&policy, env, DEFAULT_ROLLOUTS, EVALUATION_SEED).map_err(|e| e.to_string())?;
         Ok(evaluation.into())
     };
     Ok(Row {
-        dataset_seed: seed,
+        dataset_seed: c.seed,
         epochs: bc.epochs,
-        rows: data.len(),
-        option_classes: cleaned.report.classes.len(),
-        changed_values: cleaned.report.changes.len(),
-        conflict_set: outcome.conflict_set,
-        pairs_remaining: outcome.remaining,
-        dirty: agent(data)?,
-        cleaned: agent(&cleaned.data)?,
+        rows: c.dirty.len(),
+        option_classes: c.option_classes,
+        changed_values: c.changed_values,
+        conflict_set: c.conflict_set,
+        pairs_remaining: c.pairs_remaining,
+        dirty: agent(c.dirty)?,
+        cleaned: agent(&c.cleaned)?,
     })
 }
 
-/// Both twins of every dataset at every budget in [`EPOCHS`], budget by budget.
+/// Both twins of every dataset at every budget in [`EPOCHS`], budget by budget; each
+/// dataset is cleaned once.
 fn table<E: Env + Sync>(
     name: &str,
     env: &E,
     datasets: &[(u64, Dataset)],
 ) -> Result<Vec<Row>, String> {
-    let runs = EPOCHS.iter().flat_map(|&epochs| {
-        datasets
-            .iter()
-            .map(move |(seed, data)| (epochs, *seed, data))
-    });
-    runs.map(|(epochs, seed, data)| {
-            let bc = BcConfig {
-                epochs,
-                ..BcConfig::default()
-            };
-            let row = twins(env, data, seed, &bc)?;
+    let cleanings = datasets
+        .iter()
+        .map(|(seed, data)| clean(env, *seed, data))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut rows = Vec::new();
+    for &epochs in &EPOCHS {
+        let bc = BcConfig {
+            epochs,
+            ..BcConfig::default()
+        };
+        for c in &cleanings {
+            let row = twins(env, c, &bc)?;
             eprintln!(
-                "  {name} set {seed}, {epochs} epochs: dirty {}/{} reward {:.1}, cleaned {}/{} reward {:.1}",
+                "  {name} set {}, {epochs} epochs: dirty {}/{} reward {:.1}, cleaned {}/{} reward {:.1}",
+                c.seed,
                 row.dirty.successes,
                 DEFAULT_ROLLOUTS,
                 row.dirty.mean_reward,
@@ -120,9 +146,10 @@ fn table<E: Env + Sync>(
                 DEFAULT_ROLLOUTS,
                 row.cleaned.mean_reward
             );
-            Ok(row)
-        })
-        .collect()
+            rows.push(row);
+        }
+    }
+    Ok(rows)
 }
 
 fn suite<F>(seeds: &[u64], record: F) -> Result<Vec<(u64, Dataset)>, String>
