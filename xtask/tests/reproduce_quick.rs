@@ -1,10 +1,7 @@
 //! `cargo xtask reproduce --quick` end to end: it writes one JSON file per reproduction
-//! with its parameters, data and checks, and the checks that hold on the quick subset pass.
-//!
-//! Not every check holds: HG-DAgger's "the no-OC twin does measurably worse" fails (with
-//! the default 150-epoch clones both twins succeed; see docs/reproduce.md), and the run then
-//! exits non-zero. This test pins the claims that do hold and checks that every failing one
-//! is reported, not hidden.
+//! with its parameters, data and checks, every check passes, and the run exits zero. The
+//! exit status and stdout agree with the files: a failed check would be reported, not
+//! hidden.
 
 use std::path::Path;
 use std::process::Command;
@@ -34,8 +31,8 @@ fn the_quick_reproduction_writes_checked_tables() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&run.stdout);
-    let every_check_passed = !stdout.contains("[FAIL]");
-    assert_eq!(run.status.success(), every_check_passed, "{stdout}");
+    assert!(run.status.success(), "{stdout}");
+    assert!(!stdout.contains("[FAIL]"), "{stdout}");
 
     let table4_3 = read(&out, "table4_3");
     assert_eq!(table4_3["quick"], true);
@@ -61,10 +58,16 @@ fn the_quick_reproduction_writes_checked_tables() {
     }
 
     let hgdagger = read(&out, "hgdagger");
-    assert_eq!(hgdagger["data"]["runs"].as_array().unwrap().len(), 2);
+    let runs = hgdagger["data"]["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for run in runs {
+        assert!(run["conflict_free"]["successes"].is_u64(), "{run}");
+    }
     for claim in [
         "Obstacle2D: the final novice with the Option Class step",
+        "Obstacle2D: the no-OC twin does measurably worse",
         "Reach3D: the final novice with the Option Class step",
+        "Reach3D: the no-OC twin does measurably worse",
     ] {
         assert_eq!(check(&hgdagger, claim)["pass"], true, "{claim}: {hgdagger}");
     }

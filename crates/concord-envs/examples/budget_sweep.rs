@@ -3,24 +3,25 @@
 //!
 //! ```text
 //! cargo run --release -p concord-envs --example budget_sweep -- bc EPOCHS...
-//! cargo run --release -p concord-envs --example budget_sweep -- hgdagger EPOCHS DEMOS
+//! cargo run --release -p concord-envs --example budget_sweep -- hgdagger EPOCHS DEMOS KIND [SEEDS]
 //! ```
 //!
 //! `bc`: for every budget, behavioural cloning on each Obstacle2D benchmark dataset, dirty
 //! and after the Option Class step, 25 rollouts each; one line per budget with
 //! `dirty->cleaned (dirty reward/cleaned reward)` per dataset. `hgdagger`: HG-DAgger with
 //! `DEMOS` initial demonstrations and `EPOCHS`-epoch clones, without and with the Option
-//! Class step, seeds 1..5, on Obstacle2D and Reach3D: interventions per round and the final
-//! novice's successes.
+//! Class step ([`OptionClassStep::for_actions`]), seeds 1..=`SEEDS` (default 5), on
+//! Obstacle2D and Reach3D with `KIND` (`continuous` or `discrete`) actions: interventions per
+//! round and the final novice's successes.
 
 use std::process::ExitCode;
 
 use concord_data::progress::Silent;
 use concord_envs::{
-    BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, Corrector, Demonstrator, DemonstratorConfig,
-    Env, EnvError, Evaluation, Expert, HgDaggerConfig, NoCorrection, Obstacle2D, Obstacle2DConfig,
-    OptionClassStep, Reach3D, Reach3DConfig, behavioural_cloning, evaluate, generate_dataset,
-    hg_dagger,
+    ActionKind, BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, Corrector, Demonstrator,
+    DemonstratorConfig, Env, EnvError, Evaluation, Expert, HgDaggerConfig, NoCorrection,
+    Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D, Reach3DConfig, behavioural_cloning,
+    evaluate, generate_dataset, hg_dagger,
 };
 use concord_options::{OptionClassConfig, option_classes};
 
@@ -28,18 +29,13 @@ use concord_options::{OptionClassConfig, option_classes};
 const EVALUATION_SEED: u64 = 100;
 const ROLLOUTS: usize = 25;
 
-const USAGE: &str = "usage: budget_sweep bc EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS";
+const USAGE: &str = "usage: budget_sweep bc EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS continuous|discrete [SEEDS]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let numbers: Result<Vec<usize>, _> = args.iter().skip(1).map(|a| a.parse()).collect();
-    let result = match (args.first().map(String::as_str), numbers) {
-        (Some("bc"), Ok(epochs)) if !epochs.is_empty() => bc_sweep(&epochs),
-        (Some("hgdagger"), Ok(n)) if n.len() == 2 => hgdagger_sweep(n[0], n[1]),
-        _ => {
-            eprintln!("{USAGE}");
-            return ExitCode::from(2);
-        }
+    let Some(result) = run(&args) else {
+        eprintln!("{USAGE}");
+        return ExitCode::from(2);
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -47,6 +43,27 @@ fn main() -> ExitCode {
             eprintln!("budget_sweep: {err}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The sweep `args` ask for, or `None` when they do not parse.
+fn run(args: &[String]) -> Option<Result<(), Box<dyn std::error::Error>>> {
+    let number = |i: usize| args.get(i).and_then(|a| a.parse::<usize>().ok());
+    match args.first().map(String::as_str)? {
+        "bc" => {
+            let epochs: Vec<usize> = (1..args.len()).map(number).collect::<Option<_>>()?;
+            (!epochs.is_empty()).then(|| bc_sweep(&epochs))
+        }
+        "hgdagger" if args.len() <= 5 => {
+            let kind = match args.get(3)?.as_str() {
+                "continuous" => ActionKind::Continuous,
+                "discrete" => ActionKind::Discrete,
+                _ => return None,
+            };
+            let seeds = if args.len() == 5 { number(4)? } else { 5 };
+            Some(hgdagger_sweep(number(1)?, number(2)?, kind, seeds))
+        }
+        _ => None,
     }
 }
 
@@ -89,7 +106,12 @@ fn evaluation<E: Env + Sync>(
     evaluate(policy, env, ROLLOUTS, EVALUATION_SEED)
 }
 
-fn hgdagger_sweep(epochs: usize, demonstrations: usize) -> Result<(), Box<dyn std::error::Error>> {
+fn hgdagger_sweep(
+    epochs: usize,
+    demonstrations: usize,
+    kind: ActionKind,
+    seeds: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
     let config = HgDaggerConfig {
         initial_demonstrations: demonstrations,
         bc: BcConfig {
@@ -98,12 +120,19 @@ fn hgdagger_sweep(epochs: usize, demonstrations: usize) -> Result<(), Box<dyn st
         },
         ..HgDaggerConfig::default()
     };
-    let obstacle = Obstacle2D::new(Obstacle2DConfig::default())?;
+    let seeds: Vec<u64> = (1..=seeds as u64).collect();
+    let obstacle = Obstacle2D::new(Obstacle2DConfig {
+        action_kind: kind,
+        ..Obstacle2DConfig::default()
+    })?;
     let teacher = obstacle.demonstrator(DemonstratorConfig::default())?;
-    twins("Obstacle2D", &obstacle, &teacher, &config)?;
-    let reach = Reach3D::new(Reach3DConfig::default())?;
+    twins("Obstacle2D", &obstacle, &teacher, &config, &seeds)?;
+    let reach = Reach3D::new(Reach3DConfig {
+        action_kind: kind,
+        ..Reach3DConfig::default()
+    })?;
     let teacher = reach.demonstrator(DemonstratorConfig::default())?;
-    twins("Reach3D", &reach, &teacher, &config)?;
+    twins("Reach3D", &reach, &teacher, &config, &seeds)?;
     Ok(())
 }
 
@@ -112,14 +141,16 @@ fn twins<E, X>(
     env: &E,
     teacher: &Demonstrator<X>,
     config: &HgDaggerConfig,
+    seeds: &[u64],
 ) -> Result<(), EnvError>
 where
     E: Env + Sync,
     X: Expert + Sync,
 {
-    for seed in BENCHMARK_SEEDS {
+    let step = OptionClassStep::for_actions(env.spec().action_kind());
+    for &seed in seeds {
         let without = novice(env, teacher, config, &mut NoCorrection, seed)?;
-        let with = novice(env, teacher, config, &mut OptionClassStep::default(), seed)?;
+        let with = novice(env, teacher, config, &mut step.clone(), seed)?;
         println!("{name} seed {seed}: without OC {without}, with OC {with}");
     }
     Ok(())

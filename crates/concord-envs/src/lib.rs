@@ -77,13 +77,15 @@
 //! |---|---|---|---|---|---|
 //! | Obstacle2D dirty / clean | 21 / 25 | 19 / 25 | 23 / 25 | 22 / 25 | 20 / 25 |
 //! | mean reward dirty / clean | 19.0 / 47.9 | 4.6 / 47.0 | 33.8 / 47.0 | 26.5 / 47.3 | 13.2 / 47.9 |
-//! | Obstacle2D discrete | 0 / 23 | 0 / 24 | 5 / 25 | 0 / 22 | 0 / 24 |
+//! | Obstacle2D discrete | 10 / 25 | 5 / 25 | 8 / 25 | 5 / 25 | 10 / 25 |
 //! | Reach3D | 20 / 25 | 25 / 20 | 18 / 20 | 23 / 25 | 24 / 25 |
 //! | TwoGoal1D | 25 / 25 | 25 / 25 | 25 / 25 | 25 / 25 | 25 / 25 |
 //!
 //! Continuous Obstacle2D reproduces the thesis' Table 4.3 pattern (every dirty agent fails
 //! at least once, at most 6 of 25; every clean agent 25/25); dirty failures are collisions
-//! with the obstacle. Discrete dirty agents stall at the sidestep and time out. TwoGoal1D
+//! with the obstacle. Discrete dirty agents round the averaged sidestep to a lateral 0 and
+//! fail in 15-20 of 25 (the discrete demonstrators sidestep diagonally, so that rounding
+//! alone never stops a clone: [`DetourConfig::obstacle2d_discrete`]). TwoGoal1D
 //! dirty agents all reach a goal, only more slowly (mean reward 73.5-76.5 against 79.4).
 //! The premise depends on the fit: with `epochs: 150` every continuous Obstacle2D and
 //! Reach3D agent, dirty or clean, succeeds 25/25 — a network that fits 20 demonstrations
@@ -94,7 +96,10 @@
 //! rounds of 5 episodes, 150 epochs), interventions per round for seeds 1..5: Obstacle2D
 //! `[2,0,0,0,0]`, `[0,0,0,0,0]`, `[0,0,1,1,1]`, `[0,1,0,0,0]`, `[0,0,0,0,0]` (final novices
 //! 23, 25, 25, 25, 25 of 25); Reach3D `[0,0,0,0,0]`, `[2,1,0,0,0]`, `[1,1,1,0,0]`,
-//! `[0,0,0,1,0]`, `[0,0,0,2,3]` (all final novices 25/25).
+//! `[0,0,0,1,0]`, `[0,0,0,2,3]` (all final novices 25/25). With discrete agents and 10
+//! initial demonstrations the conflicting corrections matter: the final novices succeed in
+//! 12-20 of 25 without correction and in 25 with [`OptionClassStep::for_actions`] (`cargo
+//! xtask reproduce --only hgdagger`).
 //!
 //! Main types: [`Env`], [`Episode`], [`Step`], [`EnvSpec`]; [`TwoGoal1D`], [`Obstacle2D`],
 //! [`Reach3D`] and their configs; [`Demonstrator`], [`Expert`], [`Side`]; [`Policy`];

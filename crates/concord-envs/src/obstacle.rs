@@ -137,15 +137,18 @@ impl Obstacle2D {
         &self.config
     }
 
-    /// A demonstrator with the default sidestep ([`DetourConfig::obstacle2d`]).
+    /// A demonstrator with the sidestep for this variant's actions:
+    /// [`DetourConfig::obstacle2d`], or [`DetourConfig::obstacle2d_discrete`] for discrete
+    /// actions.
     pub fn demonstrator(
         &self,
         config: DemonstratorConfig,
     ) -> Result<Demonstrator<ObstacleExpert>, EnvError> {
-        Demonstrator::new(
-            ObstacleExpert::new(self, DetourConfig::obstacle2d())?,
-            config,
-        )
+        let detour = match self.config.action_kind {
+            ActionKind::Continuous => DetourConfig::obstacle2d(),
+            ActionKind::Discrete => DetourConfig::obstacle2d_discrete(),
+        };
+        Demonstrator::new(ObstacleExpert::new(self, detour)?, config)
     }
 }
 
@@ -186,6 +189,25 @@ impl DetourConfig {
             clearance: 0.06,
             lookahead: 0.18,
             sidestep_forward: 0.4,
+        }
+    }
+
+    /// The sidestep of the discrete variant: diagonal from the start (forward speed 1,
+    /// beginning 0.35 before the obstacle, so the whole sidestep fits in front of it).
+    ///
+    /// With [`DetourConfig::obstacle2d`] the discrete sidestep rounds to purely sideways,
+    /// so the demonstrator switches from `(0, 1)` to `(±1, 0)` and back: two coordinates
+    /// at once. A clone that rounds its outputs passes through `(±0.5, 0.5)` there and can
+    /// round it to `(0, 0)`, where a memoryless agent stands still until the time-out, even
+    /// on conflict-free data (an HG-DAgger novice of a fixed-side teacher timed out in 3 of
+    /// 125 rollouts on seeds 1-5). Here every change of action flips one coordinate, so
+    /// rounding never stops the agent; averaged left and right sidesteps still give
+    /// `(0, 1)`, straight into the obstacle.
+    pub fn obstacle2d_discrete() -> Self {
+        Self {
+            clearance: 0.06,
+            lookahead: 0.35,
+            sidestep_forward: 1.0,
         }
     }
 }

@@ -157,15 +157,18 @@ impl Reach3D {
         &self.config
     }
 
-    /// A demonstrator with the default expert ([`ReachExpertConfig::default`]).
+    /// A demonstrator with the expert for this variant's actions:
+    /// [`ReachExpertConfig::default`], or [`ReachExpertConfig::discrete`] for discrete
+    /// actions.
     pub fn demonstrator(
         &self,
         config: DemonstratorConfig,
     ) -> Result<Demonstrator<ReachExpert>, EnvError> {
-        Demonstrator::new(
-            ReachExpert::new(self, ReachExpertConfig::default())?,
-            config,
-        )
+        let expert = match self.config.action_kind {
+            ActionKind::Continuous => ReachExpertConfig::default(),
+            ActionKind::Discrete => ReachExpertConfig::discrete(),
+        };
+        Demonstrator::new(ReachExpert::new(self, expert)?, config)
     }
 }
 
@@ -217,6 +220,19 @@ impl DetourConfig {
             sidestep_forward: 0.0,
         }
     }
+
+    /// The sidestep of the discrete variant: diagonal from the start (forward speed 1,
+    /// beginning 0.8 before the box, which is before every start), 0.15 from its side. For
+    /// why diagonal, see [`DetourConfig::obstacle2d_discrete`]; the wider clearance leaves
+    /// room for a clone that ends its sidestep one step early (with 0.1, an HG-DAgger
+    /// novice of a fixed-side teacher hit the box's corner in 2 of 125 rollouts).
+    pub fn reach3d_discrete() -> Self {
+        Self {
+            clearance: 0.15,
+            lookahead: 0.8,
+            sidestep_forward: 1.0,
+        }
+    }
 }
 
 /// The Reach3D expert's constants.
@@ -234,6 +250,19 @@ impl Default for ReachExpertConfig {
         Self {
             detour: DetourConfig::reach3d(),
             homing_distance: 0.1,
+        }
+    }
+}
+
+impl ReachExpertConfig {
+    /// The expert of the discrete variant: [`DetourConfig::reach3d_discrete`], and a
+    /// homing distance of 0.01, so that it runs at full speed into the goal sphere. With
+    /// 0.1 the rounded homing velocity is 0 within 0.05 of the goal per coordinate, and
+    /// clones stopped short of the sphere.
+    pub fn discrete() -> Self {
+        Self {
+            detour: DetourConfig::reach3d_discrete(),
+            homing_distance: 0.01,
         }
     }
 }

@@ -157,6 +157,46 @@ fn fixed_choice_demonstrators_never_fail() {
     }
 }
 
+/// Every action change of `env`'s demonstrator moves one coordinate: a clone that rounds
+/// its outputs never passes through a standstill between two demonstrated actions.
+fn changes_one_coordinate_at_a_time<E, X>(env: &E, demonstrator: &concord_envs::Demonstrator<X>)
+where
+    E: Env + Sync,
+    X: concord_envs::Expert + Sync,
+{
+    for demo in record_demonstrations(env, demonstrator, 20, 5).unwrap() {
+        let actions = demo.trajectory.actions();
+        assert!(
+            actions.iter().all(|a| a.iter().any(|&v| v != 0.0)),
+            "never stands still"
+        );
+        for (t, pair) in actions.windows(2).enumerate() {
+            let changed = pair[0].iter().zip(&pair[1]).filter(|(a, b)| a != b).count();
+            assert!(
+                changed <= 1,
+                "{} step {t}: {:?} -> {:?}",
+                env.spec().name(),
+                pair[0],
+                pair[1]
+            );
+        }
+    }
+}
+
+#[test]
+fn discrete_demonstrators_change_one_coordinate_at_a_time() {
+    let env = obstacle(ActionKind::Discrete);
+    changes_one_coordinate_at_a_time(
+        &env,
+        &env.demonstrator(DemonstratorConfig::default()).unwrap(),
+    );
+    let env = reach(ActionKind::Discrete);
+    changes_one_coordinate_at_a_time(
+        &env,
+        &env.demonstrator(DemonstratorConfig::default()).unwrap(),
+    );
+}
+
 #[test]
 fn random_choice_demonstrators_take_both_sides_and_still_succeed() {
     let env = obstacle(ActionKind::Continuous);

@@ -1,15 +1,21 @@
 //! HG-DAgger with and without the Option Class step (thesis §4.3 and issue "envs"): the same
 //! teacher, seeds and schedule twice, once with [`OptionClassStep`] cleaning the aggregate
 //! before every retraining (iterative mode, label reset) and once with [`NoCorrection`], on
-//! Obstacle2D and Reach3D; each final novice evaluated in 25 rollouts.
+//! Obstacle2D and Reach3D; each final novice evaluated in 25 rollouts. A third run with a
+//! fixed-side teacher (no conflicts at all) is the reference.
 //!
 //! The teacher picks a fresh random side at every intervention, so corrections in the same
 //! states disagree; the initial demonstrations do too (random side per trajectory).
+//!
+//! The agents are discrete (actions in `{-1, 0, 1}`, the levels of the thesis' arm data,
+//! Fig. 4.11): a clone rounds its outputs, so where it averages left and right it drives
+//! straight on. Continuous clones of this schedule memorise which start went which way and
+//! succeed with or without the step (docs/reproduce.md has the numbers).
 
 use concord_envs::{
-    Corrector, DEFAULT_ROLLOUTS, Demonstrator, DemonstratorConfig, Env, Expert, HgDaggerConfig,
-    NoCorrection, Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D, Reach3DConfig, evaluate,
-    hg_dagger,
+    ActionKind, Corrector, DEFAULT_ROLLOUTS, Demonstrator, DemonstratorConfig, Env, Expert,
+    HgDaggerConfig, NoCorrection, Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D,
+    Reach3DConfig, Side, evaluate, hg_dagger,
 };
 use serde::Serialize;
 use serde_json::json;
@@ -37,6 +43,14 @@ struct Row {
     seed: u64,
     with_option_classes: Twin,
     without: Twin,
+    /// The same schedule with a teacher that always passes on the left, uncorrected.
+    conflict_free: Twin,
+}
+
+/// An environment's random-side teacher and its fixed-side reference.
+struct Teachers<X> {
+    random: Demonstrator<X>,
+    fixed: Demonstrator<X>,
 }
 
 fn twin<E, X>(
@@ -64,7 +78,7 @@ where
 fn rows<E, X>(
     environment: &'static str,
     env: &E,
-    teacher: &Demonstrator<X>,
+    teachers: &Teachers<X>,
     config: &HgDaggerConfig,
     seeds: &[u64],
 ) -> Result<Vec<Row>, String>
@@ -72,26 +86,39 @@ where
     E: Env + Sync,
     X: Expert + Sync,
 {
+    let step = OptionClassStep::for_actions(env.spec().action_kind());
     seeds
         .iter()
         .map(|&seed| {
-            let with = twin(env, teacher, config, &mut OptionClassStep::default(), seed)?;
-            let without = twin(env, teacher, config, &mut NoCorrection, seed)?;
+            let with = twin(env, &teachers.random, config, &mut step.clone(), seed)?;
+            let without = twin(env, &teachers.random, config, &mut NoCorrection, seed)?;
+            let conflict_free = twin(env, &teachers.fixed, config, &mut NoCorrection, seed)?;
             eprintln!(
-                "  {environment} seed {seed}: with OC {}/{DEFAULT_ROLLOUTS} {:?}, without {}/{DEFAULT_ROLLOUTS} {:?}",
+                "  {environment} seed {seed}: with OC {}/{DEFAULT_ROLLOUTS} {:?}, without {}/{DEFAULT_ROLLOUTS} {:?}, fixed-side teacher {}/{DEFAULT_ROLLOUTS}",
                 with.successes,
                 with.interventions_per_round,
                 without.successes,
-                without.interventions_per_round
+                without.interventions_per_round,
+                conflict_free.successes,
             );
             Ok(Row {
                 environment,
                 seed,
                 with_option_classes: with,
                 without,
+                conflict_free,
             })
         })
         .collect()
+}
+
+fn teachers<X>(
+    demonstrator: impl Fn(DemonstratorConfig) -> Result<Demonstrator<X>, concord_envs::EnvError>,
+) -> Result<Teachers<X>, String> {
+    Ok(Teachers {
+        random: demonstrator(DemonstratorConfig::default()).map_err(|e| e.to_string())?,
+        fixed: demonstrator(DemonstratorConfig::fixed(Side::Left)).map_err(|e| e.to_string())?,
+    })
 }
 
 /// The schedule: [`HgDaggerConfig`]'s default but for 10 initial demonstrations instead of
@@ -109,20 +136,28 @@ fn schedule(quick: bool) -> HgDaggerConfig {
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let seeds: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
     let config = schedule(options.quick);
-    let obstacle = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
-    let reach = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
-    let teacher = DemonstratorConfig::default();
+    let discrete = ActionKind::Discrete;
+    let obstacle = Obstacle2D::new(Obstacle2DConfig {
+        action_kind: discrete,
+        ..Obstacle2DConfig::default()
+    })
+    .map_err(|e| e.to_string())?;
+    let reach = Reach3D::new(Reach3DConfig {
+        action_kind: discrete,
+        ..Reach3DConfig::default()
+    })
+    .map_err(|e| e.to_string())?;
     let mut all = rows(
         "Obstacle2D",
         &obstacle,
-        &obstacle.demonstrator(teacher).map_err(|e| e.to_string())?,
+        &teachers(|c| obstacle.demonstrator(c))?,
         &config,
         seeds,
     )?;
     all.extend(rows(
         "Reach3D",
         &reach,
-        &reach.demonstrator(teacher).map_err(|e| e.to_string())?,
+        &teachers(|c| reach.demonstrator(c))?,
         &config,
         seeds,
     )?);
@@ -163,8 +198,10 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
                 "collision_horizon": config.collision_horizon,
                 "bc": config.bc,
             },
+            "actions": "discrete {-1, 0, 1} (both environments' discrete variant and its demonstrator)",
             "teacher": "random side per demonstration and per intervention, 50/50",
-            "option_classes": "OptionClassStep::default() before every retraining",
+            "reference_teacher": "always left (conflict_free)",
+            "option_classes": "OptionClassStep::for_actions(Discrete) before every retraining: the default configuration with Replacement::Single",
             "rollouts": DEFAULT_ROLLOUTS,
             "evaluation_seed": EVALUATION_SEED,
         }),

@@ -3,8 +3,13 @@
 //! Table 4.2 (`table4_2.rs`) is the same computation's forward action.
 //!
 //! The conflicts are the thesis' CVA setting (`sigma = 0.1`, data normalised to `[0, 1]`
-//! per column): the mean of the whole matrix and the largest per-point maximum. The
-//! cleaning is the default `OptionClassConfig` (split-network detector, seed 1).
+//! per column): the mean of the whole matrix and the largest per-point maximum. Each dataset
+//! is cleaned twice with the split-network detector (seed 1): with the thesis' one label per
+//! class (`Replacement::Single`), on which the thesis' claims are checked, and with the
+//! default `OptionClassConfig` (`Replacement::Split`). The CVA scores every opposite pair
+//! of nearby rows, diverging ones included, and Split keeps a left-going and a right-going
+//! part on either side of its cut: the pairs across the cut keep the maximum near 1 and
+//! most of the mean.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -13,7 +18,7 @@ use concord_conflict::{ConflictConfig, conflict_report};
 use concord_data::Dataset;
 use concord_data::progress::Silent;
 use concord_envs::{BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, DemonstratorConfig, generate_dataset};
-use concord_options::option_classes;
+use concord_options::{OptionClassConfig, Replacement, option_classes};
 use serde::Serialize;
 use serde_json::json;
 
@@ -27,8 +32,10 @@ pub(super) struct Row {
     pub rows: usize,
     /// Per action dimension.
     pub dirty: Vec<Cva>,
-    /// Per action dimension.
+    /// Per action dimension, cleaned with the default configuration (`Split`).
     pub clean: Vec<Cva>,
+    /// Per action dimension, cleaned with one label per class (`Single`, the thesis).
+    pub clean_single: Vec<Cva>,
 }
 
 /// The CVA's dataset-level figures for one action dimension.
@@ -70,6 +77,13 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
             .demonstrator(DemonstratorConfig::default())
             .map_err(|e| e.to_string())?;
         let config = oc_figures::split_config(quick);
+        // Always the full detector schedule: with the quick one set 2's class spreads
+        // over sidesteps far from the conflict, one label flips them, and the mean rises
+        // (x1.39). Split's cut is not thrown by that.
+        let single = OptionClassConfig {
+            replacement: Replacement::Single,
+            ..oc_figures::split_config(false)
+        };
         sets(quick)
             .iter()
             .map(|&set| {
@@ -80,11 +94,19 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
                 } else {
                     option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?.data
                 };
-                let row = Row { set, rows: data.len(), dirty: cva(&data)?, clean: cva(&cleaned)? };
+                let single = option_classes(&data, &single, &Silent).map_err(|e| e.to_string())?.data;
+                let row = Row {
+                    set,
+                    rows: data.len(),
+                    dirty: cva(&data)?,
+                    clean: cva(&cleaned)?,
+                    clean_single: cva(&single)?,
+                };
                 eprintln!(
-                    "  set {set}: a_x mean {:.5} -> {:.5}, max {:.5} -> {:.5}; a_y mean {:.5} -> {:.5}, max {:.5} -> {:.5}",
-                    row.dirty[0].mean, row.clean[0].mean, row.dirty[0].max, row.clean[0].max,
-                    row.dirty[1].mean, row.clean[1].mean, row.dirty[1].max, row.clean[1].max
+                    "  set {set}: a_x mean {:.5} -> {:.5} (Single) / {:.5} (Split), max {:.5} -> {:.5} / {:.5}; a_y mean {:.5} -> {:.5} / {:.5}",
+                    row.dirty[0].mean, row.clean_single[0].mean, row.clean[0].mean,
+                    row.dirty[0].max, row.clean_single[0].max, row.clean[0].max,
+                    row.dirty[1].mean, row.clean_single[1].mean, row.clean[1].mean
                 );
                 Ok(row)
             })
@@ -100,6 +122,7 @@ pub(super) fn table(rows: &[Row], k: usize) -> serde_json::Value {
                 "set": r.set,
                 "rows": r.rows,
                 "dirty": { "mean": r.dirty[k].mean, "max": r.dirty[k].max },
+                "clean_single": { "mean": r.clean_single[k].mean, "max": r.clean_single[k].max },
                 "clean": { "mean": r.clean[k].mean, "max": r.clean[k].max },
             }))
             .collect::<Vec<_>>()
@@ -113,8 +136,9 @@ pub(super) fn parameters(quick: bool) -> serde_json::Value {
         "dataset_seeds": sets(quick),
         "trajectories": BENCHMARK_TRAJECTORIES,
         "cva": "ConflictConfig::default(): sigma 0.1, exact, normalised to the data",
-        "option_classes": "OptionClassConfig::default(), split network, seed 1",
+        "option_classes": "split network, seed 1: clean_single with Replacement::Single (the thesis' rule), clean with OptionClassConfig::default() (Replacement::Split)",
         "training": format!("{:?}", oc_figures::training(quick)),
+        "training_single": format!("{:?}", oc_figures::training(false)),
     })
 }
 
@@ -137,31 +161,37 @@ pub(super) fn every_set(
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let rows = rows(options.quick)?;
-    let n = rows.len();
-    let lower_mean = rows
+    let ratios = |pick: fn(&Row) -> &[Cva]| -> Vec<f64> {
+        rows.iter()
+            .map(|r| round(pick(r)[0].mean / r.dirty[0].mean))
+            .collect()
+    };
+    let lower = |values: &[f64]| values.iter().filter(|&&v| v < 1.0).count();
+    let single_ratios = ratios(|r| &r.clean_single);
+    let split_ratios = ratios(|r| &r.clean);
+    let single_max: Vec<f64> = rows.iter().map(|r| r.clean_single[0].max).collect();
+    let lower_max = rows
         .iter()
-        .filter(|r| r.clean[0].mean < r.dirty[0].mean)
+        .filter(|r| r.clean_single[0].max < r.dirty[0].max)
         .count();
-    let lower = rows
-        .iter()
-        .filter(|r| r.clean[0].max < r.dirty[0].max)
-        .count();
-    let ratios: Vec<f64> = rows
-        .iter()
-        .map(|r| round(r.clean[0].mean / r.dirty[0].mean))
-        .collect();
     let checks = vec![
         every_set(
-            "the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
-            lower_mean,
-            ("clean_over_dirty", &ratios),
+            "one label per class (the thesis' rule): the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
+            lower(&single_ratios),
+            ("clean_over_dirty", &single_ratios),
             "clean < dirty",
         ),
-        Check::new(
-            "the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",
-            format!("{lower} of {n}"),
-            format!("clean max < dirty max in {n} of {n}"),
-            lower == n,
+        every_set(
+            "one label per class: the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",
+            lower_max,
+            ("clean_max", &single_max),
+            "clean max < dirty max",
+        ),
+        every_set(
+            "the default cleaning (Split) lowers the mean conflict in a_x too; its cut keeps diverging pairs, which the CVA also scores (the maximum is recorded)",
+            lower(&split_ratios),
+            ("clean_over_dirty", &split_ratios),
+            "clean < dirty",
         ),
     ];
     Ok(Reproduced {
