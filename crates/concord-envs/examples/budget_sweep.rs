@@ -60,7 +60,11 @@ fn run(args: &[String]) -> Option<Result<(), Box<dyn std::error::Error>>> {
                 "discrete" => ActionKind::Discrete,
                 _ => return None,
             };
-            let seeds = if args.len() == 5 { number(4)? } else { 5 };
+            let seeds = if args.len() == 5 {
+                number(4).filter(|&n| n > 0)?
+            } else {
+                5
+            };
             Some(hgdagger_sweep(number(1)?, number(2)?, kind, seeds))
         }
         _ => None,

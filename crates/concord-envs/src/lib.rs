@@ -35,8 +35,8 @@
 //! [`OptionClassStep`] from `concord-options`, or [`NoCorrection`]) cleans the aggregate
 //! before every retraining. [`conflict_rule`] is the opposing-pair rule of the thesis'
 //! Table 4.4 (radius 1.5 step lengths, converging pairs) for an environment's data. The
-//! crate depends on no third-party crate beyond the workspace's rand, rayon, serde and
-//! thiserror.
+//! crate depends on no third-party crate beyond the workspace's rand, rand_distr, rayon,
+//! serde and thiserror.
 //!
 //! ```
 //! use concord_envs::{

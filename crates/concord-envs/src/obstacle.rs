@@ -197,10 +197,10 @@ impl DetourConfig {
     ///
     /// With [`DetourConfig::obstacle2d`] the discrete sidestep rounds to purely sideways,
     /// so the demonstrator switches from `(0, 1)` to `(±1, 0)` and back: two coordinates
-    /// at once. A clone that rounds its outputs passes through `(±0.5, 0.5)` there and can
-    /// round it to `(0, 0)`, where a memoryless agent stands still until the time-out, even
-    /// on conflict-free data (an HG-DAgger novice of a fixed-side teacher timed out in 3 of
-    /// 125 rollouts on seeds 1-5). Here every change of action flips one coordinate, so
+    /// at once. A clone that rounds its outputs passes through about `(±0.5, 0.5)` there
+    /// and can round it to `(0, 0)`, where a memoryless agent stands still until the
+    /// time-out, even on conflict-free data (HG-DAgger novices of a fixed-side teacher, seeds
+    /// 1-5, timed out in 3 of their 125 rollouts). Here every change of action flips one coordinate, so
     /// rounding never stops the agent; averaged left and right sidesteps still give
     /// `(0, 1)`, straight into the obstacle.
     pub fn obstacle2d_discrete() -> Self {

@@ -13,7 +13,8 @@ use crate::{ActionKind, CorrectionError, Corrector, EnvSpec};
 /// it is given from scratch, which is the iterative mode's label reset.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OptionClassStep {
-    /// The settings of every pass (`OptionClassConfig::default()` is the recommended one).
+    /// The settings of every pass (`OptionClassConfig::default()` is the recommended one for
+    /// continuous agents; [`OptionClassStep::for_actions`] picks by action kind).
     pub config: OptionClassConfig,
 }
 

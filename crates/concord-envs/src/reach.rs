@@ -224,8 +224,8 @@ impl DetourConfig {
     /// The sidestep of the discrete variant: diagonal from the start (forward speed 1,
     /// beginning 0.8 before the box, which is before every start), 0.15 from its side. For
     /// why diagonal, see [`DetourConfig::obstacle2d_discrete`]; the wider clearance leaves
-    /// room for a clone that ends its sidestep one step early (with 0.1, an HG-DAgger
-    /// novice of a fixed-side teacher hit the box's corner in 2 of 125 rollouts).
+    /// room for a clone that ends its sidestep one step early (with 0.1, HG-DAgger novices
+    /// of a fixed-side teacher, seeds 1-5, hit the box's corner in 2 of their 125 rollouts).
     pub fn reach3d_discrete() -> Self {
         Self {
             clearance: 0.15,

@@ -157,8 +157,9 @@ fn fixed_choice_demonstrators_never_fail() {
     }
 }
 
-/// Every action change of `env`'s demonstrator moves one coordinate: a clone that rounds
-/// its outputs never passes through a standstill between two demonstrated actions.
+/// Every action change of `env`'s demonstrator moves one coordinate, and halfway between
+/// the two actions some coordinate still rounds to a move: a clone that rounds its outputs
+/// never passes through a standstill between two demonstrated actions.
 fn changes_one_coordinate_at_a_time<E, X>(env: &E, demonstrator: &concord_envs::Demonstrator<X>)
 where
     E: Env + Sync,
@@ -172,8 +173,12 @@ where
         );
         for (t, pair) in actions.windows(2).enumerate() {
             let changed = pair[0].iter().zip(&pair[1]).filter(|(a, b)| a != b).count();
+            let moves_halfway = pair[0]
+                .iter()
+                .zip(&pair[1])
+                .any(|(a, b)| (a + b).abs() >= 1.0);
             assert!(
-                changed <= 1,
+                changed <= 1 && moves_halfway,
                 "{} step {t}: {:?} -> {:?}",
                 env.spec().name(),
                 pair[0],

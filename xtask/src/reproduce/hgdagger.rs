@@ -79,6 +79,7 @@ fn rows<E, X>(
     environment: &'static str,
     env: &E,
     teachers: &Teachers<X>,
+    step: &OptionClassStep,
     config: &HgDaggerConfig,
     seeds: &[u64],
 ) -> Result<Vec<Row>, String>
@@ -86,7 +87,6 @@ where
     E: Env + Sync,
     X: Expert + Sync,
 {
-    let step = OptionClassStep::for_actions(env.spec().action_kind());
     seeds
         .iter()
         .map(|&seed| {
@@ -137,6 +137,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let seeds: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
     let config = schedule(options.quick);
     let discrete = ActionKind::Discrete;
+    let step = OptionClassStep::for_actions(discrete);
     let obstacle = Obstacle2D::new(Obstacle2DConfig {
         action_kind: discrete,
         ..Obstacle2DConfig::default()
@@ -151,6 +152,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         "Obstacle2D",
         &obstacle,
         &teachers(|c| obstacle.demonstrator(c))?,
+        &step,
         &config,
         seeds,
     )?;
@@ -158,6 +160,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         "Reach3D",
         &reach,
         &teachers(|c| reach.demonstrator(c))?,
+        &step,
         &config,
         seeds,
     )?);
@@ -201,7 +204,10 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "actions": "discrete {-1, 0, 1} (both environments' discrete variant and its demonstrator)",
             "teacher": "random side per demonstration and per intervention, 50/50",
             "reference_teacher": "always left (conflict_free)",
-            "option_classes": "OptionClassStep::for_actions(Discrete) before every retraining: the default configuration with Replacement::Single",
+            "option_classes": format!(
+                "OptionClassStep::for_actions({discrete:?}) before every retraining: the default configuration with Replacement::{:?}",
+                step.config.replacement
+            ),
             "rollouts": DEFAULT_ROLLOUTS,
             "evaluation_seed": EVALUATION_SEED,
         }),

@@ -108,7 +108,7 @@ const REPRODUCTIONS: &[Reproduction] = &[
     },
     Reproduction {
         name: "hgdagger",
-        about: "HG-DAgger with vs without the Option Class step, Obstacle2D and Reach3D, 25 rollouts",
+        about: "HG-DAgger with vs without the Option Class step, discrete Obstacle2D and Reach3D, 25 rollouts",
         run: hgdagger::run,
     },
     Reproduction {

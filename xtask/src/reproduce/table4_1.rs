@@ -8,8 +8,8 @@
 //! class (`Replacement::Single`), on which the thesis' claims are checked, and with the
 //! default `OptionClassConfig` (`Replacement::Split`). The CVA scores every opposite pair
 //! of nearby rows, diverging ones included, and Split keeps a left-going and a right-going
-//! part on either side of its cut: the pairs across the cut keep the maximum near 1 and
-//! most of the mean.
+//! part on either side of its cut: the pairs across the cut keep the maximum near 1 and a
+//! few per cent more of the mean than one label does.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -80,7 +80,7 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
         // Always the full detector schedule: with the quick one set 2's class spreads
         // over sidesteps far from the conflict, one label flips them, and the mean rises
         // (x1.39). Split's cut is not thrown by that.
-        let single = OptionClassConfig {
+        let single_config = OptionClassConfig {
             replacement: Replacement::Single,
             ..oc_figures::split_config(false)
         };
@@ -94,7 +94,7 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
                 } else {
                     option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?.data
                 };
-                let single = option_classes(&data, &single, &Silent).map_err(|e| e.to_string())?.data;
+                let single = option_classes(&data, &single_config, &Silent).map_err(|e| e.to_string())?.data;
                 let row = Row {
                     set,
                     rows: data.len(),
@@ -159,38 +159,50 @@ pub(super) fn every_set(
     )
 }
 
+/// Which cleaning of a row a measurement takes.
+type Cleaning = fn(&Row) -> &[Cva];
+
+fn single(row: &Row) -> &[Cva] {
+    &row.clean_single
+}
+
+fn split(row: &Row) -> &[Cva] {
+    &row.clean
+}
+
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let rows = rows(options.quick)?;
-    let ratios = |pick: fn(&Row) -> &[Cva]| -> Vec<f64> {
+    let ratios = |cleaning: Cleaning| -> Vec<f64> {
         rows.iter()
-            .map(|r| round(pick(r)[0].mean / r.dirty[0].mean))
+            .map(|r| round(cleaning(r)[0].mean / r.dirty[0].mean))
             .collect()
     };
-    let lower = |values: &[f64]| values.iter().filter(|&&v| v < 1.0).count();
-    let single_ratios = ratios(|r| &r.clean_single);
-    let split_ratios = ratios(|r| &r.clean);
-    let single_max: Vec<f64> = rows.iter().map(|r| r.clean_single[0].max).collect();
-    let lower_max = rows
-        .iter()
-        .filter(|r| r.clean_single[0].max < r.dirty[0].max)
-        .count();
+    let maxima =
+        |cleaning: Cleaning| -> Vec<f64> { rows.iter().map(|r| cleaning(r)[0].max).collect() };
+    // Counted on the means, not the rounded ratios (a ratio can round to 1).
+    let lower = |cleaning: Cleaning, of: fn(&Cva) -> f64| {
+        rows.iter()
+            .filter(|r| of(&cleaning(r)[0]) < of(&r.dirty[0]))
+            .count()
+    };
+    let (mean, max) = (|c: &Cva| c.mean, |c: &Cva| c.max);
     let checks = vec![
         every_set(
             "one label per class (the thesis' rule): the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
-            lower(&single_ratios),
-            ("clean_over_dirty", &single_ratios),
+            lower(single, mean),
+            ("clean_over_dirty", &ratios(single)),
             "clean < dirty",
         ),
         every_set(
             "one label per class: the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",
-            lower_max,
-            ("clean_max", &single_max),
+            lower(single, max),
+            ("clean_max", &maxima(single)),
             "clean max < dirty max",
         ),
         every_set(
-            "the default cleaning (Split) lowers the mean conflict in a_x too; its cut keeps diverging pairs, which the CVA also scores (the maximum is recorded)",
-            lower(&split_ratios),
-            ("clean_over_dirty", &split_ratios),
+            "the default cleaning (Split) lowers the mean conflict in a_x too; its cut keeps diverging pairs, which the CVA also scores (the maximum is in the rows)",
+            lower(split, mean),
+            ("clean_over_dirty", &ratios(split)),
             "clean < dirty",
         ),
     ];
