@@ -84,17 +84,19 @@
 //! | DBSCAN, 100,000 uniform 2-D points, eps 0.00564 (10.1 neighbours), `min_pts` 10 | 0.055 s (319 clusters) |
 //! | DBSCAN, 1,000,000 uniform 2-D points, eps 0.00178 (10.0 neighbours), `min_pts` 10 | 0.67 s (2,947 clusters) |
 //! | `mean_nn_distance`, 1,000,000 uniform 3-D points | 0.60 s (goal 5 s); over [`KdTree`] 0.89 s (1.49x), same bits |
-//! | cosine KDE, 10,000 samples, 1,001-point grid | 5.2 ms (pointwise: 38x slower) |
-//! | cosine KDE, 100,000 samples / 10,000 samples on 10,001 points | 51 ms / 6.2 ms |
+//! | cosine KDE, 10,000 samples, 1,001-point grid | 0.42 ms (pointwise: 22x slower) |
+//! | cosine KDE, 100,000 samples / 10,000 samples on 10,001 points | 4.0 ms / 0.60 ms |
 //! | nearest other point, 1,000,000 3-D points, 1 thread: [`KdTree`] / kiddo | 1.97 s / 0.68 s |
 //! | radius count at eps, 1,000,000 2-D points, 1 thread: [`KdTree`] / kiddo | 0.85 s / 0.45 s |
 //! | nearest other point, 10,000 identical 2-D points, 1 thread: [`KdTree`] / kiddo | 1.1 ms / 0.14 s |
 //!
 //! The KDE rows show the grid sweep is linear, `O(n_samples + n_grid)`: ten times the
 //! samples cost ten times as much (each enters and leaves the sliding window once), ten
-//! times the grid points 1.2 times as much. (An earlier loaded run recorded 0.42 ms for the
-//! first cosine row; this quiet run measured 5.2 ms with the same code: unexplained, noted
-//! for whoever touches `kde.rs` next.)
+//! times the grid points 1.4 times as much. The KDE rows were re-measured on 13 Dec with
+//! `cargo xtask bench nn options cluster` (and with `bench cluster` alone: the same to 1 %),
+//! after one run on 12 Dec had measured the cosine and Gaussian rows 12 times slower
+//! (5.2 ms) with the same code and unchanged Epanechnikov/top-hat rows; three later runs did
+//! not show it again.
 //!
 //! # Dependencies
 //! `concord-data` (the `Matrix` input), `kiddo` (nearest-neighbour queries, above),

@@ -311,18 +311,16 @@ impl<'a> Kernel<'a> {
         out
     }
 
-    /// Row `i` against all rows: one vector of `len` conflicts per dimension (the diagonal
-    /// entry is 0), computed exactly as the tiles compute them.
-    pub(crate) fn full_row(&self, i: usize) -> Vec<Vec<f64>> {
+    /// Row `i` against all rows, written to `out[d]` (`len` conflicts per dimension `d`; the
+    /// diagonal entry is 0), computed exactly as the tiles compute them.
+    pub(crate) fn full_row_into(&self, i: usize, out: &mut [&mut [f64]]) {
         let len = self.columns.len();
         let mut scratch = Scratch::new(round_up(len));
         self.weights(i, 0, &mut scratch.weight);
-        (0..self.dims())
-            .map(|d| {
-                self.conflicts(d, i, 0, &mut scratch);
-                scratch.conflict[..len].to_vec()
-            })
-            .collect()
+        for (d, row) in out.iter_mut().enumerate() {
+            self.conflicts(d, i, 0, &mut scratch);
+            row.copy_from_slice(&scratch.conflict[..len]);
+        }
     }
 
     /// `weight[j] = exp(-|x_i - x_{c0+j}|^2 / (2 sigma^2 N))`. Squared distances are summed a

@@ -19,7 +19,9 @@ pub struct ConflictMatrix {
 /// The full conflict matrix of every action dimension (and the joint one, if configured).
 ///
 /// `O(M^2)` memory: refused with [`ConflictError::MatrixTooLarge`] when the matrices would
-/// hold more than [`ConflictConfig::max_matrix_entries`] values. Every entry is computed
+/// hold more than [`ConflictConfig::max_matrix_entries`] values; rows are computed in
+/// place, so the matrices are the peak (5,000 rows, 2 dimensions: 394 MB resident, where a
+/// row-major copy made it 785 MB). Every entry is computed
 /// with the same arithmetic as [`crate::conflict_report`], so a row's maximum here equals
 /// that report's `point_max` bit for bit. Always exact (`mode` is ignored).
 ///
@@ -56,23 +58,28 @@ pub fn conflict_matrix(
     let columns = Columns::new(data.states(), data.actions(), &norms);
     let index: Vec<usize> = (0..rows).collect();
     let kernel = kernel(&columns, &index, config);
-    let by_row: Vec<Vec<Vec<f64>>> = (0..rows)
+    // Rows are written in place, so the peak is the matrices themselves (the limit), not
+    // the matrices plus a row-major copy of them.
+    let mut values: Vec<Vec<f64>> = (0..dims).map(|_| vec![0.0; rows * rows]).collect();
+    let mut by_row: Vec<Vec<&mut [f64]>> = (0..rows).map(|_| Vec::with_capacity(dims)).collect();
+    for matrix in &mut values {
+        // `max(1)`: with no rows the buffers are empty and there is nothing to split.
+        for (row, slice) in by_row.iter_mut().zip(matrix.chunks_mut(rows.max(1))) {
+            row.push(slice);
+        }
+    }
+    by_row
         .into_par_iter()
-        .map(|i| kernel.full_row(i))
-        .collect();
+        .enumerate()
+        .for_each(|(i, mut out)| kernel.full_row_into(i, &mut out));
     let names = data
         .action_names()
         .iter()
         .map(String::as_str)
         .chain(["joint"]);
     names
-        .take(dims)
-        .enumerate()
-        .map(|(d, name)| {
-            let values = by_row
-                .iter()
-                .flat_map(|row| row[d].iter().copied())
-                .collect();
+        .zip(values)
+        .map(|(name, values)| {
             Ok(ConflictMatrix {
                 name: name.to_owned(),
                 values: Matrix::new(rows, rows, values)?,
