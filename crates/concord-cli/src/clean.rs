@@ -29,7 +29,8 @@ use concord_data::io::{ensure_not_input, write_with};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
     CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Threshold, correction_outcome, mean_step_length, option_classes,
+    Outcome, PairRule, Replacement, Threshold, correction_outcome, mean_step_length,
+    option_classes,
 };
 use serde::Serialize;
 
@@ -48,6 +49,15 @@ pub enum DetectorArg {
     Consensus,
     /// Softmax classifier confidence (discrete actions).
     Classifier,
+}
+
+/// What a class's label replaces, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ReplacementArg {
+    /// Cut the class across the state its action moves; each part points away from the cut.
+    Split,
+    /// One label for the whole class (the thesis' rule).
+    Single,
 }
 
 /// The label selector, by command-line name.
@@ -82,6 +92,10 @@ pub struct CleanArgs {
     /// How each class's label is chosen.
     #[arg(long, value_enum, default_value = "kde")]
     select: SelectArg,
+    /// What the label replaces. 'single' suits agents that round their outputs to discrete
+    /// actions: a split class's cut is a band where the rounded action is 0.
+    #[arg(long, value_enum, default_value = "split")]
+    replacement: ReplacementArg,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -187,6 +201,10 @@ fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
             SelectArg::Greedy => LabelSelector::Greedy,
             SelectArg::Proportional => LabelSelector::Proportional,
             SelectArg::Kde => LabelSelector::default(),
+        },
+        replacement: match args.replacement {
+            ReplacementArg::Split => Replacement::Split,
+            ReplacementArg::Single => Replacement::Single,
         },
         seed: args.seed,
         ..OptionClassConfig::default()

@@ -140,3 +140,39 @@ fn refuses_to_overwrite_its_input_and_rejects_bad_settings() {
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("discrete"), "{stderr}");
 }
+
+/// Per `(cluster, dimension)` of a changes CSV, how many distinct new values it wrote.
+fn labels_per_class(path: &Path) -> Vec<usize> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut labels: std::collections::BTreeMap<(String, String), HashSet<String>> =
+        Default::default();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        labels
+            .entry((f[5].to_owned(), f[2].to_owned()))
+            .or_default()
+            .insert(f[4].to_owned());
+    }
+    labels.values().map(HashSet::len).collect()
+}
+
+#[test]
+fn single_replacement_writes_one_label_per_class_where_split_writes_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixture("obstacle2d_demos.csv");
+    let mut labels = Vec::new();
+    for replacement in ["split", "single"] {
+        let out = dir.path().join(format!("{replacement}.csv"));
+        let (code, _, stderr) = clean(&input, &out, &["--replacement", replacement]);
+        assert_eq!(code, Some(0), "{stderr}");
+        labels.push(labels_per_class(
+            &dir.path().join(format!("{replacement}.changes.csv")),
+        ));
+    }
+    let (split, single) = (&labels[0], &labels[1]);
+    assert!(split.contains(&2), "split: {split:?}");
+    assert!(
+        !single.is_empty() && single.iter().all(|&n| n == 1),
+        "single: {single:?}"
+    );
+}
