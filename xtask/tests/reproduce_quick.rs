@@ -71,7 +71,7 @@ fn the_quick_reproduction_writes_checked_tables() {
     ] {
         assert_eq!(check(&hgdagger, claim)["pass"], true, "{claim}: {hgdagger}");
     }
-    // Every failed check in the files is reported on stdout, none is hidden.
+    // The files agree with stdout: a check that failed in a file would have been reported.
     let mut failed_in_files = 0;
     for entry in std::fs::read_dir(&out).unwrap() {
         let path = entry.unwrap().path();

@@ -18,16 +18,15 @@ use std::process::ExitCode;
 
 use concord_data::progress::Silent;
 use concord_envs::{
-    ActionKind, BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, Corrector, Demonstrator,
-    DemonstratorConfig, Env, EnvError, Evaluation, Expert, HgDaggerConfig, NoCorrection,
-    Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D, Reach3DConfig, behavioural_cloning,
-    evaluate, generate_dataset, hg_dagger,
+    ActionKind, BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, BcConfig, Corrector, DEFAULT_ROLLOUTS,
+    Demonstrator, DemonstratorConfig, Env, EnvError, Evaluation, Expert, HgDaggerConfig,
+    NoCorrection, Obstacle2D, Obstacle2DConfig, OptionClassStep, Reach3D, Reach3DConfig,
+    behavioural_cloning, evaluate, generate_dataset, hg_dagger,
 };
 use concord_options::{OptionClassConfig, option_classes};
 
 /// Every agent faces the same 25 starts, as in the reproduction.
 const EVALUATION_SEED: u64 = 100;
-const ROLLOUTS: usize = 25;
 
 const USAGE: &str = "usage: budget_sweep bc EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS continuous|discrete [SEEDS]";
 
@@ -107,7 +106,7 @@ fn evaluation<E: Env + Sync>(
     env: &E,
     policy: &concord_envs::BcPolicy,
 ) -> Result<Evaluation, EnvError> {
-    evaluate(policy, env, ROLLOUTS, EVALUATION_SEED)
+    evaluate(policy, env, DEFAULT_ROLLOUTS, EVALUATION_SEED)
 }
 
 fn hgdagger_sweep(
@@ -175,7 +174,7 @@ where
     let run = hg_dagger(env, teacher, config, corrector, seed)?;
     let successes = evaluation(env, &run.novice)?.successes;
     Ok(format!(
-        "{:?} {successes}/{ROLLOUTS}",
+        "{:?} {successes}/{DEFAULT_ROLLOUTS}",
         run.interventions_per_round()
     ))
 }

@@ -46,6 +46,13 @@ pub struct ChannelSummary {
     pub changed: usize,
 }
 
+impl ChannelSummary {
+    /// Rows DBSCAN clustered: those at or above the threshold and those hysteresis added.
+    pub fn clustered_rows(&self) -> usize {
+        self.selected + self.hysteresis_added
+    }
+}
+
 /// One option class: a cluster of conflicting rows and the label they now share.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct OptionClass {

@@ -11,6 +11,7 @@ use concord_options::LabelSelector;
 use concord_plot::{Axis, Colour, Figure, Layer, Panel};
 use serde_json::json;
 
+use super::figkit::median;
 use super::oc_figures::{obstacle_ue, points, round};
 use super::{Check, Options, Reproduced};
 
@@ -74,18 +75,6 @@ fn density(
     })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        0.0
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let op = obstacle_ue(options.quick)?;
     let run = &op.run;
@@ -118,7 +107,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         } else {
             left
         };
-        let majority_median = median(majority);
+        let majority_median = median(&majority);
         let label_matches = (top - class.label[0]).abs() <= d.step;
         let on_majority = top.signum() == majority_median.signum()
             && (top - majority_median).abs() <= d.bandwidth;

@@ -13,6 +13,7 @@ use concord_plot::{Axis, Colour, Figure, Layer, Panel};
 use serde_json::json;
 
 use super::fig4_6::{contained_check, operation_checks};
+use super::figkit::linspace;
 use super::oc_figures::{
     self, Operation, benchmark_data, conflict_rows, points, round, score_scale,
 };
@@ -51,9 +52,7 @@ fn data_panel(title: &str, data: &Dataset) -> Panel {
 }
 
 fn policy_panel(title: &str, policy: &BcPolicy, data: &Dataset) -> Result<Panel, String> {
-    let xs: Vec<f64> = (0..CURVE)
-        .map(|i| -1.0 + 2.0 * i as f64 / (CURVE - 1) as f64)
-        .collect();
+    let xs = linspace(-1.0, 1.0, CURVE);
     let ys = xs
         .iter()
         .map(|&x| {

@@ -18,7 +18,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let run = &op.run;
     let rows = run.data.len();
     let channel = &run.cleaned.report.channels[K];
-    let selected = channel.selected + channel.hysteresis_added;
+    let selected = channel.clustered_rows();
     let share = selected as f64 / rows as f64;
     let changed = run.cleaned.report.changed_in(K);
     let changed_share = changed as f64 / rows as f64;

@@ -15,7 +15,7 @@ use serde_json::json;
 
 use super::fig4_6::operation_checks;
 use super::oc_figures::{
-    self, Operation, benchmark_data, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
+    self, Operation, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -52,18 +52,14 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = obstacle()?;
     let ue = obstacle_ue(options.quick)?;
     let config = oc_figures::config(Detector::CvaMax { sigma: SIGMA });
-    let op = Operation::new(
-        concord_envs::Env::spec(&env),
-        benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
-        config.clone(),
-    )?;
+    let op = ue.with_config(concord_envs::Env::spec(&env), config.clone())?;
     let (mut checks, data) = operation_checks(&op, K, "conflict value")?;
 
     let cva_rows = class_rows(&op.run.classes(K));
     let ue_rows = class_rows(&ue.run.classes(K));
     let share = |op: &Operation| {
         let c = &op.run.cleaned.report.channels[K];
-        (c.selected + c.hysteresis_added) as f64 / op.run.data.len() as f64
+        c.clustered_rows() as f64 / op.run.data.len() as f64
     };
     let (cva_high, ue_high) = (share(&op), share(&ue));
     let over = |op: &Operation| op.run.outcome.dimensions[K].overcorrected;

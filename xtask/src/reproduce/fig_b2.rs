@@ -38,7 +38,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let auto = auto_passes(&mm, options.quick)?;
     let region = |c: &concord_options::Cleaned| {
         let ch = &c.report.channels[K];
-        ch.selected + ch.hysteresis_added
+        ch.clustered_rows()
     };
     let (high, automatic) = (region(&passes[0]), region(&auto[0]));
     let left: usize = after[PASSES - 1].iter().sum();

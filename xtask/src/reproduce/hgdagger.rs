@@ -133,6 +133,34 @@ fn schedule(quick: bool) -> HgDaggerConfig {
     }
 }
 
+/// The two checks of one environment's runs.
+fn checks(of: &[Row]) -> [Check; 2] {
+    let environment = of.first().map_or("", |r| r.environment);
+    let fewest = of
+        .iter()
+        .map(|r| r.with_option_classes.successes)
+        .min()
+        .unwrap_or(0);
+    let total = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).sum::<usize>();
+    let (with, without) = (total(|r| &r.with_option_classes), total(|r| &r.without));
+    [
+        Check::new(
+            format!(
+                "{environment}: the final novice with the Option Class step succeeds in at least 24 of 25 rollouts"
+            ),
+            fewest,
+            ">= 24 in every run (fewest successes)",
+            fewest >= 24,
+        ),
+        Check::new(
+            format!("{environment}: the no-OC twin does measurably worse"),
+            json!({ "with_successes": with, "without_successes": without }),
+            format!("without <= with - {} (one rollout per run)", of.len()),
+            without + of.len() <= with,
+        ),
+    ]
+}
+
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let seeds: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
     let config = schedule(options.quick);
@@ -148,59 +176,29 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         ..Reach3DConfig::default()
     })
     .map_err(|e| e.to_string())?;
-    let mut all = rows(
-        "Obstacle2D",
-        &obstacle,
-        &teachers(|c| obstacle.demonstrator(c))?,
-        &step,
-        &config,
-        seeds,
-    )?;
-    all.extend(rows(
-        "Reach3D",
-        &reach,
-        &teachers(|c| reach.demonstrator(c))?,
-        &step,
-        &config,
-        seeds,
-    )?);
-
-    let mut checks = Vec::new();
-    for environment in ["Obstacle2D", "Reach3D"] {
-        let of: Vec<&Row> = all
-            .iter()
-            .filter(|r| r.environment == environment)
-            .collect();
-        let fewest = of
-            .iter()
-            .map(|r| r.with_option_classes.successes)
-            .min()
-            .unwrap_or(0);
-        let total = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).sum::<usize>();
-        let (with, without) = (total(|r| &r.with_option_classes), total(|r| &r.without));
-        checks.push(Check::new(
-            format!("{environment}: the final novice with the Option Class step succeeds in at least 24 of 25 rollouts"),
-            fewest,
-            ">= 24 in every run (fewest successes)",
-            fewest >= 24,
-        ));
-        checks.push(Check::new(
-            format!("{environment}: the no-OC twin does measurably worse"),
-            json!({ "with_successes": with, "without_successes": without }),
-            format!("without <= with - {} (one rollout per run)", of.len()),
-            without + of.len() <= with,
-        ));
-    }
+    let by_environment = [
+        rows(
+            "Obstacle2D",
+            &obstacle,
+            &teachers(|c| obstacle.demonstrator(c))?,
+            &step,
+            &config,
+            seeds,
+        )?,
+        rows(
+            "Reach3D",
+            &reach,
+            &teachers(|c| reach.demonstrator(c))?,
+            &step,
+            &config,
+            seeds,
+        )?,
+    ];
+    let checks = by_environment.iter().flat_map(|of| checks(of)).collect();
     Ok(Reproduced {
         parameters: json!({
             "seeds": seeds,
-            "hg_dagger": {
-                "initial_demonstrations": config.initial_demonstrations,
-                "rounds": config.rounds,
-                "episodes_per_round": config.episodes_per_round,
-                "collision_horizon": config.collision_horizon,
-                "bc": config.bc,
-            },
+            "hg_dagger": config,
             "actions": "discrete {-1, 0, 1} (both environments' discrete variant and its demonstrator)",
             "teacher": "random side per demonstration and per intervention, 50/50",
             "reference_teacher": "always left (conflict_free)",
@@ -211,7 +209,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "rollouts": DEFAULT_ROLLOUTS,
             "evaluation_seed": EVALUATION_SEED,
         }),
-        data: json!({ "runs": all }),
+        data: json!({ "runs": by_environment.iter().flatten().collect::<Vec<_>>() }),
         figure: None,
         checks,
     })

@@ -372,6 +372,18 @@ impl Operation {
         Ok(Self { run, dirty, clean })
     }
 
+    /// Another pass over the same demonstrations with `config`. The dirty policy is this
+    /// one's: cloned from the same rows with the same seed, it would be the same network.
+    pub fn with_config(&self, spec: &EnvSpec, config: OptionClassConfig) -> Result<Self, String> {
+        let run = SingleRun::new(spec, self.run.data.clone(), config)?;
+        let clean = clone_policy(&run.cleaned.data)?;
+        Ok(Self {
+            run,
+            dirty: self.dirty.clone(),
+            clean,
+        })
+    }
+
     /// The thesis' panels (a) data, (b) dirty policy, (c) scores, (d) classes, (e) corrected
     /// data, (f) clean policy for action dimension `k` over a 2-D state space.
     pub fn panels(&self, k: usize, score_label: &str) -> Result<Vec<Panel>, String> {

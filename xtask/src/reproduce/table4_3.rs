@@ -240,8 +240,11 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "Obstacle2D, both budgets: the dirty agents fail clearly more often (the thesis saw \
              up to 7 of 25)",
             json!({ "dirty_failures": dirty_failures, "cleaned_failures": cleaned_failures }),
-            format!("dirty >= cleaned + {n} (one more failure per dataset on average)"),
-            dirty_failures >= cleaned_failures + n,
+            format!(
+                "dirty >= cleaned + {} (one more failure per dataset and budget on average)",
+                obstacle_rows.len()
+            ),
+            dirty_failures >= cleaned_failures + obstacle_rows.len(),
         ),
         Check::new(
             "TwoGoal1D, both budgets: every cleaned agent earns a higher mean reward than its \
