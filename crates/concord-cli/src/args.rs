@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use concord_data::ActionDim;
-use concord_data::io::{Columns, OptionalColumn, ReadOptions};
+use concord_data::io::{ArrayNames, Columns, Loaded, OptionalColumn, ReadOptions};
 
 use crate::CliError;
 
@@ -25,14 +25,25 @@ pub struct DataArgs {
     /// 'none' for no such column).
     #[arg(long, value_name = "COL")]
     pub trajectory: Option<String>,
-    /// Step column (default: one named step/t/timestep, if any; 'none' for no such column).
+    /// Step column (default: one named step/t/timestep/frame_index, if any; 'none' for no
+    /// such column).
     #[arg(long, value_name = "COL")]
     pub step: Option<String>,
+    /// Group (task) column: rows of different groups never conflict (default: one named
+    /// task_index/task_id/task, if any; 'none' for no such column).
+    #[arg(long, value_name = "COL")]
+    pub group: Option<String>,
+    /// Array names of an .npz archive, e.g. 'states=obs,actions=act,trajectory=episode'
+    /// (keys: states, actions, trajectory, step, group).
+    #[arg(long, value_name = "ROLE=NAME,...")]
+    pub arrays: Option<String>,
     /// Declare an action column discrete with the given levels, e.g. 'vx=-1,0,1'
-    /// (repeatable). Every value is checked against the levels.
+    /// (repeatable; 'a_*=-1,0,1' for every action column with that prefix). Every value is
+    /// checked against the levels.
     #[arg(long, value_name = "COL=LEVELS")]
     pub discrete: Vec<String>,
-    /// Declare an action column continuous on a range, e.g. 'vx=-1,1' (repeatable).
+    /// Declare an action column continuous on a range, e.g. 'vx=-1,1' (repeatable); a name
+    /// ending in '*' declares every action column with that prefix ('action.*=-1,1').
     #[arg(long, value_name = "COL=LOW,HIGH")]
     pub continuous: Vec<String>,
 }
@@ -59,15 +70,52 @@ impl DataArgs {
             actions: columns(self.actions.as_deref()),
             trajectory: optional_column(self.trajectory.as_deref()),
             step: optional_column(self.step.as_deref()),
+            group: optional_column(self.group.as_deref()),
+            arrays: array_names(self.arrays.as_deref())?,
             action_dims,
             ..ReadOptions::default()
         })
     }
 
-    /// Reads the dataset these arguments name.
+    /// Reads the dataset these arguments name, warning on stderr about every role the
+    /// reader had to guess.
     pub fn read(&self) -> Result<concord_data::Dataset, CliError> {
-        Ok(concord_data::io::read(&self.file, &self.read_options()?)?)
+        self.load().map(|loaded| loaded.data)
     }
+
+    /// Reads the dataset with the role of every input column; warns like [`Self::read`].
+    pub fn load(&self) -> Result<Loaded, CliError> {
+        let loaded = concord_data::io::load(&self.file, &self.read_options()?)?;
+        for warning in &loaded.warnings {
+            eprintln!("concord: warning: {}: {warning}", self.file.display());
+        }
+        Ok(loaded)
+    }
+}
+
+fn array_names(arg: Option<&str>) -> Result<ArrayNames, CliError> {
+    let mut names = ArrayNames::default();
+    let Some(text) = arg else { return Ok(names) };
+    for pair in text.split(',') {
+        let (role, name) = pair
+            .split_once('=')
+            .ok_or_else(|| CliError::Usage(format!("--arrays {pair}: expected ROLE=NAME")))?;
+        let slot = match role.trim() {
+            "states" => &mut names.states,
+            "actions" => &mut names.actions,
+            "trajectory" => &mut names.trajectory,
+            "step" => &mut names.step,
+            "group" => &mut names.group,
+            other => {
+                return Err(CliError::Usage(format!(
+                    "--arrays: unknown role '{other}' (roles: states, actions, trajectory, \
+                     step, group)"
+                )));
+            }
+        };
+        *slot = name.trim().to_owned();
+    }
+    Ok(names)
 }
 
 fn columns(arg: Option<&str>) -> Columns {
@@ -110,6 +158,18 @@ mod tests {
             columns(Some("x, y")),
             Columns::Names(vec!["x".into(), "y".into()])
         );
+    }
+
+    #[test]
+    fn array_name_mapping() {
+        let names = array_names(Some("states=obs, actions=act")).unwrap();
+        assert_eq!(
+            (names.states.as_str(), names.actions.as_str()),
+            ("obs", "act")
+        );
+        assert_eq!(names.step, "step");
+        assert!(array_names(Some("obs")).is_err());
+        assert!(array_names(Some("observations=obs")).is_err());
     }
 
     #[test]

@@ -3,8 +3,13 @@
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
 //! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
-//! input unless `--force`.
+//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite any
+//! existing file (the input above all) unless `--force`.
+//!
+//! When `OUT` has the input's format it is a drop-in replacement of the input: every column
+//! (or `.npz` array) in the input's order, with its names, text columns and columns that
+//! are neither state nor action carried through, and only changed action cells rewritten.
+//! Another extension converts (a `.csv` input cleaned to `.json`, say).
 //!
 //! # `concord clean --json`
 //!
@@ -25,7 +30,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
-use concord_data::io::{ensure_not_input, write_with};
+use concord_data::io::{Format, ensure_not_input, write_like_input, write_with};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
     CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
@@ -144,6 +149,12 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     let report_path = sibling(&args.output, "report.json");
     for out in [&args.output, &changes_path, &report_path] {
         ensure_not_input(out, &[&args.data.file], args.force)?;
+        if out.exists() && !args.force {
+            return Err(CliError::Usage(format!(
+                "{}: already exists; pass --force to overwrite it",
+                out.display()
+            )));
+        }
     }
     let rule = metric_rule(args, &data)?;
     let bar = progress::for_terminal(quiet);
@@ -157,7 +168,7 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     };
     let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
 
-    concord_data::io::write(&args.output, &cleaned.data)?;
+    write_cleaned(args, &cleaned.data)?;
     write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
     write_with(&report_path, |out| {
         out.write_all(cleaned.report.to_json().as_bytes())
@@ -176,6 +187,21 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         passes,
     };
     print_report(args.json, &summary, print_text)
+}
+
+/// Writes the cleaned dataset: in the input's own layout when the output has the input's
+/// format (every input column kept, only action cells changed), else in the output's format.
+fn write_cleaned(args: &CleanArgs, cleaned: &Dataset) -> Result<(), CliError> {
+    let input = &args.data.file;
+    let same_format = Format::of(input)
+        .ok()
+        .is_some_and(|f| Format::of(&args.output).ok() == Some(f));
+    if same_format {
+        write_like_input(input, &args.data.read_options()?, &args.output, cleaned)?;
+    } else {
+        concord_data::io::write(&args.output, cleaned)?;
+    }
+    Ok(())
 }
 
 fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {

@@ -39,8 +39,8 @@
 
 use clap::Args;
 use concord_conflict::{
-    ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Sigma, Tolerance,
-    conflict_report,
+    ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Normalisation, Sigma,
+    Tolerance, conflict_report,
 };
 use serde::Serialize;
 
@@ -101,8 +101,8 @@ impl<'a> Dimension<'a> {
 
 /// Runs the command; `quiet` turns the progress bar off.
 pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
-    let config = config(args).map_err(usage)?;
     let data = args.data.read()?;
+    let config = config(args, &data).map_err(usage)?;
     let progress = progress::for_terminal(quiet);
     let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
     let output = Output {
@@ -124,7 +124,12 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
     print_report(args.json, &output, print_text)
 }
 
-fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
+/// The settings; actions are normalised on their action space (declared with
+/// `--continuous`/`--discrete`, else the data's range), as `audit` and `clean` do.
+fn config(
+    args: &ConflictArgs,
+    data: &concord_data::Dataset,
+) -> Result<ConflictConfig, ConflictError> {
     let mode = match args.pruned {
         None => Mode::Exact,
         Some(tolerance) => Mode::Pruned {
@@ -136,6 +141,7 @@ fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
         top_k: args.top,
         joint: args.joint,
         mode,
+        normalisation: Normalisation::action_space(data)?,
         ..ConflictConfig::default()
     })
 }

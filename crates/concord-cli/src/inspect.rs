@@ -1,7 +1,8 @@
 //! `concord inspect`: what is in a dataset file.
 
 use clap::Args;
-use concord_data::{ActionDim, ColumnSummary, Dataset};
+use concord_data::io::{ColumnRole, Loaded};
+use concord_data::{ActionDim, ColumnSummary};
 use serde::Serialize;
 
 use crate::args::DataArgs;
@@ -22,7 +23,10 @@ struct Report<'a> {
     file: String,
     rows: usize,
     trajectories: usize,
+    groups: usize,
     trajectory_lengths: Lengths,
+    roles: &'a [ColumnRole],
+    warnings: &'a [String],
     state_columns: &'a [String],
     action_columns: &'a [String],
     columns: Vec<ColumnSummary>,
@@ -46,12 +50,14 @@ struct NamedDim<'a> {
 
 /// Runs the command.
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
-    let data = args.data.read()?;
-    let report = report(&args.data.file.display().to_string(), &data);
+    let loaded = args.data.load()?;
+    let report = report(&args.data.file.display().to_string(), &loaded);
     print_report(args.json, &report, print_text)
 }
 
-fn report<'a>(file: &str, data: &'a Dataset) -> Report<'a> {
+fn report<'a>(file: &str, loaded: &'a Loaded) -> Report<'a> {
+    let data = &loaded.data;
+    let groups: std::collections::HashSet<u32> = data.group().iter().copied().collect();
     let lengths: Vec<usize> = data
         .trajectory_rows()
         .iter()
@@ -61,6 +67,9 @@ fn report<'a>(file: &str, data: &'a Dataset) -> Report<'a> {
         file: file.to_owned(),
         rows: data.len(),
         trajectories: lengths.len(),
+        groups: groups.len(),
+        roles: &loaded.columns,
+        warnings: &loaded.warnings,
         trajectory_lengths: Lengths {
             min: lengths.iter().copied().min().unwrap_or(0),
             max: lengths.iter().copied().max().unwrap_or(0),
@@ -89,9 +98,38 @@ fn print_text(r: &Report<'_>) {
         r.trajectory_lengths.max,
         r.trajectory_lengths.mean
     );
+    if r.groups > 1 {
+        println!(
+            "  {} groups (tasks); rows of different groups never conflict",
+            r.groups
+        );
+    }
     println!();
+    let w = r
+        .roles
+        .iter()
+        .map(|c| c.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(16);
+    println!("  {:<w$} {:<10} how it was decided", "input column", "role");
+    for c in r.roles {
+        let role = serde_json::to_value(c.used_as).map_or_else(
+            |_| String::new(),
+            |v| v.as_str().unwrap_or_default().to_owned(),
+        );
+        println!("  {:<w$} {:<10} {}", c.name, role, c.reason);
+    }
+    println!();
+    let w = r
+        .columns
+        .iter()
+        .map(|c| c.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(16);
     println!(
-        "  {:<16} {:<7} {:>12} {:>12} {:>12} {:>12}",
+        "  {:<w$} {:<7} {:>12} {:>12} {:>12} {:>12}",
         "column", "role", "min", "max", "mean", "std"
     );
     for c in &r.columns {
@@ -100,7 +138,7 @@ fn print_text(r: &Report<'_>) {
             concord_data::Role::Action => "action",
         };
         println!(
-            "  {:<16} {:<7} {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
+            "  {:<w$} {:<7} {:>12.6} {:>12.6} {:>12.6} {:>12.6}",
             c.name, role, c.min, c.max, c.mean, c.std
         );
     }
@@ -118,6 +156,9 @@ fn print_text(r: &Report<'_>) {
         }
     }
     println!();
+    for w in r.warnings {
+        println!("  guessed: {w}");
+    }
     if r.problems.is_empty() {
         println!("  no problems found");
     } else {

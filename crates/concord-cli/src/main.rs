@@ -28,6 +28,9 @@
 //! | `file` | string | the path as given |
 //! | `rows` | integer | number of state-action pairs |
 //! | `trajectories` | integer | number of distinct trajectory ids |
+//! | `groups` | integer | number of distinct groups (tasks); rows of different groups never conflict |
+//! | `roles` | array | every input column in input order: `name`, `role` (`state`/`action`/`trajectory`/`step`/`group`/`unused`), `reason` (how the role was decided) |
+//! | `warnings` | array of strings | roles the reader had to guess (also printed on stderr by every command) |
 //! | `trajectory_lengths` | object | `min`, `max`, `mean` rows per trajectory |
 //! | `state_columns`, `action_columns` | array of strings | the column names of each role |
 //! | `columns` | array | per column: `name`, `role` (`state`/`action`), `min`, `max`, `mean`, `std` (population) |

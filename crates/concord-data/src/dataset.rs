@@ -11,7 +11,11 @@ use crate::{ActionSpace, CellProblem, CellRef, DataError, Matrix};
 /// - every value is finite;
 /// - column names are unique, one per column;
 /// - the action space has `K` dimensions and every discrete action is one of its levels;
-/// - every row has a trajectory id, a step and an original row index.
+/// - every row has a trajectory id, a step, a group and an original row index.
+///
+/// A *group* is a task (LeRobot's `task_index`): demonstrations of different groups answer
+/// different questions and never conflict with each other. Without a group column every
+/// row is in group 0.
 ///
 /// Rows keep their input order. `original_row(i)` is the 0-based index of row `i` in the
 /// source it was read from, so a correction can always be traced to an input line.
@@ -21,6 +25,7 @@ pub struct Dataset {
     actions: Matrix,
     trajectory: Vec<u32>,
     step: Vec<u32>,
+    group: Vec<u32>,
     original_row: Vec<usize>,
     state_names: Vec<String>,
     action_names: Vec<String>,
@@ -37,6 +42,7 @@ pub struct DatasetBuilder {
     actions: Matrix,
     trajectory: Option<Vec<u32>>,
     step: Option<Vec<u32>>,
+    group: Option<Vec<u32>>,
     original_row: Option<Vec<usize>>,
     state_names: Option<Vec<String>>,
     action_names: Option<Vec<String>>,
@@ -53,6 +59,12 @@ impl DatasetBuilder {
     /// Per-row step indices within the trajectory.
     pub fn step(mut self, steps: Vec<u32>) -> Self {
         self.step = Some(steps);
+        self
+    }
+
+    /// Per-row group (task) ids.
+    pub fn group(mut self, ids: Vec<u32>) -> Self {
+        self.group = Some(ids);
         self
     }
 
@@ -140,6 +152,8 @@ impl DatasetBuilder {
             None => (0..m).map(index_u32).collect::<Result<_, _>>()?,
         };
         per_row("step", step.len())?;
+        let group = self.group.unwrap_or_else(|| vec![0; m]);
+        per_row("group", group.len())?;
         let original_row = self.original_row.unwrap_or_else(|| (0..m).collect());
         per_row("original_row", original_row.len())?;
         Ok(Dataset {
@@ -147,6 +161,7 @@ impl DatasetBuilder {
             actions: self.actions,
             trajectory,
             step,
+            group,
             original_row,
             state_names,
             action_names,
@@ -216,6 +231,7 @@ impl Dataset {
             actions,
             trajectory: None,
             step: None,
+            group: None,
             original_row: None,
             state_names: None,
             action_names: None,
@@ -232,6 +248,7 @@ impl Dataset {
         Dataset::builder(self.states.clone(), actions)
             .trajectory(self.trajectory.clone())
             .step(self.step.clone())
+            .group(self.group.clone())
             .original_row(self.original_row.clone())
             .state_names(self.state_names.clone())
             .action_names(self.action_names.clone())
@@ -276,6 +293,11 @@ impl Dataset {
     /// Step index (within its trajectory) of every row.
     pub fn step(&self) -> &[u32] {
         &self.step
+    }
+
+    /// Group (task) id of every row; rows of different groups never conflict.
+    pub fn group(&self) -> &[u32] {
+        &self.group
     }
 
     /// Index of every row in the source it came from.
@@ -350,6 +372,7 @@ impl Dataset {
             actions: self.actions.select_rows(rows),
             trajectory: pick(&self.trajectory),
             step: pick(&self.step),
+            group: pick(&self.group),
             original_row: rows.iter().map(|&i| self.original_row[i]).collect(),
             state_names: self.state_names.clone(),
             action_names: self.action_names.clone(),
@@ -377,6 +400,7 @@ impl Dataset {
         self.actions.append_rows(&other.actions)?;
         self.trajectory.extend_from_slice(&other.trajectory);
         self.step.extend_from_slice(&other.step);
+        self.group.extend_from_slice(&other.group);
         self.original_row.extend_from_slice(&other.original_row);
         Ok(())
     }

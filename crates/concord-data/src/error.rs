@@ -156,6 +156,16 @@ pub enum DataError {
         /// The columns the file has.
         available: Vec<String>,
     },
+    /// An action kind declared for a column that is not an action.
+    #[error("{}: no action column '{name}' to declare (action columns: {})", path.display(), actions.join(", "))]
+    UnknownAction {
+        /// The file.
+        path: PathBuf,
+        /// The name or `prefix*` pattern declared.
+        name: String,
+        /// The action columns the file has.
+        actions: Vec<String>,
+    },
     /// Arrays (of an `.npz`/JSON file) whose lengths disagree.
     #[error("{}: '{array}' has {found} rows, but '{reference}' has {expected}", path.display())]
     LengthMismatch {

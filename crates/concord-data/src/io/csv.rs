@@ -1,5 +1,6 @@
 //! CSV: streamed in, one record at a time, straight into the dataset's storage.
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufReader, Write};
 use std::path::Path;
@@ -7,10 +8,10 @@ use std::path::Path;
 use ::csv::{ByteRecord, ReaderBuilder, Trim};
 
 use super::select::{self, Layout, Parts, as_index};
-use super::{ReadOptions, read_error};
+use super::{Loaded, ReadOptions, read_error};
 use crate::{CellProblem, CellRef, DataError, Dataset, Matrix};
 
-pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataError> {
     let file = File::open(path).map_err(read_error(path))?;
     let file_len = file.metadata().map_err(read_error(path))?.len();
     if file_len == 0 {
@@ -34,19 +35,32 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
             path: path.to_path_buf(),
         });
     }
-    let layout = select::resolve(path, &header, options)?;
-    let action_names: Vec<String> = layout.actions.iter().map(|&j| header[j].clone()).collect();
-    let levels = select::overrides(options, &action_names);
-
     let mut record = ByteRecord::new();
-    let mut rows = Rows::default();
-    while reader
+    if !reader
         .read_byte_record(&mut record)
         .map_err(|e| csv_error(path, e))?
     {
-        if rows.count == 0 {
-            rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
-        }
+        return Err(DataError::HeaderOnly {
+            path: path.to_path_buf(),
+        });
+    }
+    // The first data row decides which columns hold numbers; text columns (notes, task
+    // strings) have no role by default and are carried through to a drop-in output.
+    let numeric: Vec<bool> = (0..header.len())
+        .map(|j| {
+            record.get(j).is_some_and(|cell| {
+                std::str::from_utf8(cell).is_ok_and(|t| t.parse::<f64>().is_ok())
+            })
+        })
+        .collect();
+    let layout = select::resolve(path, &header, &numeric, options)?;
+    let action_names: Vec<String> = layout.actions.iter().map(|&j| header[j].clone()).collect();
+    let levels = select::overrides(path, options, &action_names)?;
+    let mut groups = GroupLabels::default();
+
+    let mut rows = Rows::default();
+    rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
+    loop {
         let line = record
             .position()
             .map_or(rows.count as u64 + 2, |p| p.line());
@@ -112,15 +126,43 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
         if let Some(j) = layout.step {
             rows.step.push(index(j)?);
         }
+        if let Some(j) = layout.group {
+            let id = if numeric[j] {
+                index(j)?
+            } else {
+                groups.id(&record[j]).ok_or_else(|| DataError::Cell {
+                    at: cell(j),
+                    problem: CellProblem::NotAnIndex("more than 2^32 distinct groups".into()),
+                })?
+            };
+            rows.group.push(id);
+        }
         rows.count += 1;
-    }
-    if rows.count == 0 {
-        return Err(DataError::HeaderOnly {
-            path: path.to_path_buf(),
-        });
+        if !reader
+            .read_byte_record(&mut record)
+            .map_err(|e| csv_error(path, e))?
+        {
+            break;
+        }
     }
     let parts = rows.into_parts(&header, &layout)?;
-    select::assemble(path, parts, options)
+    let data = select::assemble(path, parts, options)?;
+    Ok(select::loaded(data, layout))
+}
+
+/// Ids of a text group column (task names), by first appearance.
+#[derive(Default)]
+struct GroupLabels(HashMap<Vec<u8>, u32>);
+
+impl GroupLabels {
+    fn id(&mut self, label: &[u8]) -> Option<u32> {
+        if let Some(&id) = self.0.get(label) {
+            return Some(id);
+        }
+        let id = u32::try_from(self.0.len()).ok()?;
+        self.0.insert(label.to_vec(), id);
+        Some(id)
+    }
 }
 
 /// Column buffers filled while streaming.
@@ -131,6 +173,7 @@ struct Rows {
     actions: Vec<f64>,
     trajectory: Vec<u32>,
     step: Vec<u32>,
+    group: Vec<u32>,
 }
 
 impl Rows {
@@ -147,6 +190,9 @@ impl Rows {
         if layout.step.is_some() {
             self.step.reserve(rows);
         }
+        if layout.group.is_some() {
+            self.group.reserve(rows);
+        }
     }
 
     fn into_parts(mut self, header: &[String], layout: &Layout) -> Result<Parts, DataError> {
@@ -160,6 +206,7 @@ impl Rows {
             action_names: names(&layout.actions),
             trajectory: layout.trajectory.map(|_| self.trajectory),
             step: layout.step.map(|_| self.step),
+            group: layout.group.map(|_| self.group),
             original_row: None,
             declared: None,
         })

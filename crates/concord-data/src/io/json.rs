@@ -28,6 +28,8 @@ struct JsonDataset {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     step: Option<Vec<u32>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    group: Option<Vec<u32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     original_row: Option<Vec<usize>>,
 }
 
@@ -58,6 +60,7 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
         ("actions", Some(doc.actions.len())),
         ("trajectory", doc.trajectory.as_ref().map(Vec::len)),
         ("step", doc.step.as_ref().map(Vec::len)),
+        ("group", doc.group.as_ref().map(Vec::len)),
         ("original_row", doc.original_row.as_ref().map(Vec::len)),
     ];
     for (array, len) in lengths {
@@ -81,6 +84,7 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
         action_names: doc.action_names,
         trajectory: doc.trajectory,
         step: doc.step,
+        group: doc.group,
         original_row: doc.original_row,
         declared: doc.action_space,
     };
@@ -115,6 +119,11 @@ pub(super) fn write(out: &mut impl Write, data: &Dataset) -> std::io::Result<()>
         actions: rows(data.actions()),
         trajectory: Some(data.trajectory().to_vec()),
         step: Some(data.step().to_vec()),
+        group: data
+            .group()
+            .iter()
+            .any(|&g| g != 0)
+            .then(|| data.group().to_vec()),
         original_row: Some(data.original_row().to_vec()),
     };
     serde_json::to_writer(&mut *out, &doc)?;

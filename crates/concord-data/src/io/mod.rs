@@ -55,6 +55,7 @@
 
 mod atomic;
 mod csv;
+mod dropin;
 mod json;
 mod npy;
 mod select;
@@ -62,6 +63,8 @@ mod select;
 use std::path::{Path, PathBuf};
 
 pub use self::atomic::{ensure_not_input, write_with};
+pub use self::dropin::write_like_input;
+pub use self::select::{ColumnRole, ColumnUse};
 use crate::{ActionDim, DataError, Dataset, Inference};
 
 /// Which columns play a role.
@@ -88,6 +91,33 @@ pub enum OptionalColumn {
     Named(String),
 }
 
+/// The array names of an `.npz` archive (each stored as `NAME.npy`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArrayNames {
+    /// The `M x N` states (default `states`).
+    pub states: String,
+    /// The `M x K` (or `M`) actions (default `actions`).
+    pub actions: String,
+    /// Optional trajectory ids (default `trajectory`).
+    pub trajectory: String,
+    /// Optional steps (default `step`).
+    pub step: String,
+    /// Optional group (task) ids (default `group`).
+    pub group: String,
+}
+
+impl Default for ArrayNames {
+    fn default() -> Self {
+        Self {
+            states: "states".into(),
+            actions: "actions".into(),
+            trajectory: "trajectory".into(),
+            step: "step".into(),
+            group: "group".into(),
+        }
+    }
+}
+
 /// How [`read`] interprets a file.
 #[derive(Clone, Debug, Default)]
 pub struct ReadOptions {
@@ -99,6 +129,10 @@ pub struct ReadOptions {
     pub trajectory: OptionalColumn,
     /// Step column.
     pub step: OptionalColumn,
+    /// Group (task) column: rows of different groups never conflict.
+    pub group: OptionalColumn,
+    /// Array names of an `.npz` archive.
+    pub arrays: ArrayNames,
     /// How action kinds are inferred where the file does not say.
     pub inference: Inference,
     /// Action kinds fixed by the caller, by column name; they win over the file and over
@@ -138,25 +172,41 @@ impl Format {
     }
 }
 
+/// A dataset as read, with the role of every column of the input and how it was decided.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    /// The dataset.
+    pub data: Dataset,
+    /// Every column (or array) of the input, in input order, with its role.
+    pub columns: Vec<ColumnRole>,
+    /// Decisions the reader had to guess; a command shows them to the user.
+    pub warnings: Vec<String>,
+}
+
 /// Reads a dataset; the extension picks the format.
 ///
 /// A dataset read from a file must have at least 2 rows (a single row has no pair to
 /// compare).
 pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, DataError> {
+    load(path, options).map(|loaded| loaded.data)
+}
+
+/// Reads a dataset like [`read`], and says which column plays which role and why.
+pub fn load(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Loaded, DataError> {
     let path = path.as_ref();
-    let data = match Format::of(path)? {
+    let loaded = match Format::of(path)? {
         Format::Csv => csv::read(path, options)?,
-        Format::Json => json::read(path, options)?,
+        Format::Json => select::with_file_roles(json::read(path, options)?, options),
         Format::Npy => npy::read_npy(path, options)?,
-        Format::Npz => npy::read_npz(path, options)?,
+        Format::Npz => select::with_file_roles(npy::read_npz(path, options)?, options),
     };
-    if data.len() < 2 {
+    if loaded.data.len() < 2 {
         return Err(DataError::TooFewRows {
             path: path.to_path_buf(),
-            rows: data.len(),
+            rows: loaded.data.len(),
         });
     }
-    Ok(data)
+    Ok(loaded)
 }
 
 /// Writes a dataset atomically; the extension picks the format.

@@ -9,13 +9,15 @@ use zip::ZipArchive;
 use zip::write::SimpleFileOptions;
 
 use super::select::{self, Parts, as_index};
-use super::{ReadOptions, format_error, read_error};
+use super::{Loaded, ReadOptions, format_error, read_error};
 use crate::{DataError, Dataset, Matrix};
 
 /// A numeric array read from a `.npy` stream, as `f64`, row-major.
-struct Array {
-    shape: Vec<usize>,
-    values: Vec<f64>,
+pub(super) struct Array {
+    pub shape: Vec<usize>,
+    pub values: Vec<f64>,
+    /// Stored as 4-byte floats (written back the same way).
+    pub single: bool,
 }
 
 impl Array {
@@ -40,7 +42,7 @@ impl Array {
     }
 }
 
-fn read_array(path: &Path, name: &str, reader: impl Read) -> Result<Array, DataError> {
+pub(super) fn read_array(path: &Path, name: &str, reader: impl Read) -> Result<Array, DataError> {
     let bad = |e: std::io::Error| format_error(path, format!("'{name}': {e}"));
     let npy = NpyFile::new(reader).map_err(bad)?;
     let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
@@ -85,7 +87,12 @@ fn read_array(path: &Path, name: &str, reader: impl Read) -> Result<Array, DataE
             ),
         ));
     }
-    Ok(Array { shape, values })
+    let single = ty.type_char() == TypeChar::Float && ty.size_field() == 4;
+    Ok(Array {
+        shape,
+        values,
+        single,
+    })
 }
 
 fn widen<T>(values: Vec<T>, f: impl Fn(T) -> f64) -> Vec<f64> {
@@ -100,7 +107,7 @@ fn fortran_to_c(values: &[f64], rows: usize, cols: usize) -> Vec<f64> {
     out
 }
 
-pub(super) fn read_npy(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+pub(super) fn read_npy(path: &Path, options: &ReadOptions) -> Result<Loaded, DataError> {
     let file = File::open(path).map_err(read_error(path))?;
     if file.metadata().map_err(read_error(path))?.len() == 0 {
         return Err(DataError::Empty {
@@ -109,9 +116,11 @@ pub(super) fn read_npy(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
     }
     let table = read_array(path, "array", BufReader::new(file))?.into_matrix(path, "array")?;
     let header: Vec<String> = (0..table.cols()).map(|j| format!("col_{j}")).collect();
-    let layout = select::resolve(path, &header, options)?;
+    let numeric = vec![true; header.len()];
+    let layout = select::resolve(path, &header, &numeric, options)?;
     let parts = select::split_table(path, &header, &table, &layout)?;
-    select::assemble(path, parts, options)
+    let data = select::assemble(path, parts, options)?;
+    Ok(select::loaded(data, layout))
 }
 
 pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
@@ -123,12 +132,13 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
     }
     let mut archive = ZipArchive::new(BufReader::new(file))
         .map_err(|e| format_error(path, format!("not a valid .npz archive: {e}")))?;
-    let states = member(path, &mut archive, "states")?
-        .ok_or_else(|| missing(path, &archive, "states"))?
-        .into_matrix(path, "states")?;
-    let actions = member(path, &mut archive, "actions")?
-        .ok_or_else(|| missing(path, &archive, "actions"))?
-        .into_matrix(path, "actions")?;
+    let names = &options.arrays;
+    let states = member(path, &mut archive, &names.states)?
+        .ok_or_else(|| missing(path, &archive, &names.states))?
+        .into_matrix(path, &names.states)?;
+    let actions = member(path, &mut archive, &names.actions)?
+        .ok_or_else(|| missing(path, &archive, &names.actions))?
+        .into_matrix(path, &names.actions)?;
     let rows = states.rows();
     let check_len = |array: &str, found: usize| {
         if found == rows {
@@ -138,12 +148,12 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
                 path: path.to_path_buf(),
                 array: array.into(),
                 found,
-                reference: "states".into(),
+                reference: names.states.clone(),
                 expected: rows,
             })
         }
     };
-    check_len("actions", actions.rows())?;
+    check_len(&names.actions, actions.rows())?;
     let mut indices = |name: &str| -> Result<Option<Vec<u32>>, DataError> {
         let Some(array) = member(path, &mut archive, name)? else {
             return Ok(None);
@@ -170,8 +180,9 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
             .collect::<Result<Vec<_>, _>>()
             .map(Some)
     };
-    let trajectory = indices("trajectory")?;
-    let step = indices("step")?;
+    let trajectory = indices(&names.trajectory)?;
+    let step = indices(&names.step)?;
+    let group = indices(&names.group)?;
     let parts = Parts {
         state_names: (0..states.cols()).map(|j| format!("state_{j}")).collect(),
         action_names: (0..actions.cols()).map(|j| format!("action_{j}")).collect(),
@@ -179,6 +190,7 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
         actions,
         trajectory,
         step,
+        group,
         original_row: None,
         declared: None,
     };
@@ -187,7 +199,7 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
 }
 
 /// The array `name` (stored as `name.npy`), if the archive has it.
-fn member<R: Read + Seek>(
+pub(super) fn member<R: Read + Seek>(
     path: &Path,
     archive: &mut ZipArchive<R>,
     name: &str,
@@ -211,7 +223,18 @@ fn missing<R: Read + Seek>(path: &Path, archive: &ZipArchive<R>, name: &str) -> 
     )
 }
 
-fn write_f64(out: impl Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
+pub(super) fn write_f32(out: impl Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(out)
+        .begin_nd()?;
+    // Values read from a 4-byte array and labels chosen among them narrow back exactly.
+    writer.extend(values.iter().map(|&v| v as f32))?;
+    writer.finish()
+}
+
+pub(super) fn write_f64(out: impl Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
     let mut writer = npyz::WriteOptions::new()
         .default_dtype()
         .shape(shape)

@@ -6,9 +6,64 @@ use std::path::Path;
 use super::{Columns, OptionalColumn, ReadOptions, format_error};
 use crate::{ActionDim, ActionSpace, DataError, Dataset, Matrix};
 
-const TRAJECTORY_NAMES: &[&str] = &["trajectory", "traj", "episode", "demo"];
-const STEP_NAMES: &[&str] = &["step", "t", "timestep"];
+/// Conventional names (compared case-insensitively) of the columns that are not data.
+const TRAJECTORY_NAMES: &[&str] = &[
+    "trajectory",
+    "traj",
+    "episode",
+    "demo",
+    "episode_index",
+    "episode_id",
+    "episode_idx",
+    "demo_id",
+    "demo_index",
+    "traj_id",
+    "trajectory_id",
+    "trajectory_index",
+];
+const STEP_NAMES: &[&str] = &[
+    "step",
+    "t",
+    "timestep",
+    "time_step",
+    "frame_index",
+    "step_index",
+    "frame",
+];
+const GROUP_NAMES: &[&str] = &["task_index", "task_id", "task"];
 const ACTION_PREFIXES: &[&str] = &["action", "a_"];
+/// Where states are named this way (LeRobot, flattened), only these are states by default.
+const STATE_PREFIX: &str = "observation.state";
+
+/// What a column of the input is used for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ColumnUse {
+    /// A state (input of the policy).
+    State,
+    /// An action (what the policy outputs); the only cells Concord ever changes.
+    Action,
+    /// The trajectory (episode) id.
+    Trajectory,
+    /// The step (frame) within the trajectory.
+    Step,
+    /// The group (task): rows of different groups never conflict.
+    Group,
+    /// Not read; carried through to a drop-in output unchanged.
+    Unused,
+}
+
+/// One column of the input, its use, and how that was decided.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ColumnRole {
+    /// The column's name in the input.
+    pub name: String,
+    /// What it is used for.
+    #[serde(rename = "role")]
+    pub used_as: ColumnUse,
+    /// Why: named by an option, a conventional name, the format's layout, or a guess.
+    pub reason: String,
+}
 
 /// Which column of a table plays which role.
 #[derive(Debug)]
@@ -17,22 +72,90 @@ pub(super) struct Layout {
     pub actions: Vec<usize>,
     pub trajectory: Option<usize>,
     pub step: Option<usize>,
+    pub group: Option<usize>,
+    /// One entry per header column.
+    pub roles: Vec<ColumnRole>,
+    /// Decisions the reader had to guess, for the user to confirm.
+    pub warnings: Vec<String>,
 }
 
-/// Resolves the options against a header.
+/// Why a column that has no role of its own is never a state: ids, time stamps, done flags
+/// and rewards describe the recording, not the situation the demonstrator answered.
+fn bookkeeping(name: &str) -> Option<&'static str> {
+    let lower = name.to_ascii_lowercase();
+    match lower.as_str() {
+        "index" | "id" | "row" | "frame_id" | "global_index" => Some("a row index"),
+        "timestamp" | "timestamps" | "time" | "wall_time" => Some("a time stamp"),
+        "done" | "dones" | "terminated" | "terminals" | "truncated" | "truncations"
+        | "is_first" | "is_last" | "is_terminal" | "success" => Some("an end-of-episode flag"),
+        "reward" | "rewards" => Some("a reward"),
+        _ if lower.starts_with("next.") => Some("a next-step value (next.*)"),
+        _ => None,
+    }
+}
+
+/// Resolves the options against a header. `numeric[j]` says whether column `j` holds
+/// numbers (a CSV file's first row decides); non-numeric columns are never states or
+/// actions by default.
 pub(super) fn resolve(
     path: &Path,
     header: &[String],
+    numeric: &[bool],
     options: &ReadOptions,
 ) -> Result<Layout, DataError> {
-    let trajectory = optional(path, header, &options.trajectory, TRAJECTORY_NAMES)?;
-    let step = optional(path, header, &options.step, STEP_NAMES)?;
+    let mut roles: Vec<ColumnRole> = header
+        .iter()
+        .map(|name| ColumnRole {
+            name: name.clone(),
+            used_as: ColumnUse::Unused,
+            reason: String::new(),
+        })
+        .collect();
+    let mut warnings = Vec::new();
+    let mut assign = |j: usize, used_as: ColumnUse, reason: String| {
+        roles[j].used_as = used_as;
+        roles[j].reason = reason;
+    };
+    let trajectory = optional(
+        path,
+        header,
+        &options.trajectory,
+        TRAJECTORY_NAMES,
+        "--trajectory",
+    )?;
+    let step = optional(path, header, &options.step, STEP_NAMES, "--step")?;
+    let group = optional(path, header, &options.group, GROUP_NAMES, "--group")?;
+    for (found, used_as) in [
+        (&trajectory, ColumnUse::Trajectory),
+        (&step, ColumnUse::Step),
+        (&group, ColumnUse::Group),
+    ] {
+        if let Some((j, reason)) = found {
+            assign(*j, used_as, reason.clone());
+        }
+    }
+    let trajectory = trajectory.map(|(j, _)| j);
+    let step = step.map(|(j, _)| j);
+    let group = group.map(|(j, _)| j);
+    if trajectory.is_none() && options.trajectory == OptionalColumn::Auto {
+        warnings.push(format!(
+            "no trajectory column (none is named {}); every row is read as one trajectory \
+             (name it with --trajectory)",
+            TRAJECTORY_NAMES.join("/")
+        ));
+    }
+    let taken = |j: usize| [trajectory, step, group].contains(&Some(j));
     let free: Vec<usize> = (0..header.len())
-        .filter(|&j| Some(j) != trajectory && Some(j) != step)
+        .filter(|&j| !taken(j) && numeric.get(j).copied().unwrap_or(true))
+        .collect();
+    let data_like: Vec<usize> = free
+        .iter()
+        .copied()
+        .filter(|&j| bookkeeping(&header[j]).is_none())
         .collect();
     let actions = match &options.actions {
         Columns::Auto => {
-            let prefixed: Vec<usize> = free
+            let prefixed: Vec<usize> = data_like
                 .iter()
                 .copied()
                 .filter(|&j| {
@@ -41,20 +164,83 @@ pub(super) fn resolve(
                 })
                 .collect();
             if prefixed.is_empty() {
-                free.last().copied().into_iter().collect()
+                let last: Vec<usize> = data_like.last().copied().into_iter().collect();
+                for &j in &last {
+                    warnings.push(format!(
+                        "no column is named {}*; guessed that the last column '{}' is the \
+                         action (name the actions with --actions)",
+                        ACTION_PREFIXES.join("*/"),
+                        header[j]
+                    ));
+                    assign(j, ColumnUse::Action, "guessed: the last data column".into());
+                }
+                last
             } else {
+                for &j in &prefixed {
+                    assign(
+                        j,
+                        ColumnUse::Action,
+                        "its name starts with action or a_".into(),
+                    );
+                }
                 prefixed
             }
         }
-        chosen => chosen_columns(path, header, chosen)?,
+        chosen => {
+            let cols = chosen_columns(path, header, chosen)?;
+            for &j in &cols {
+                assign(j, ColumnUse::Action, "named by --actions".into());
+            }
+            cols
+        }
     };
     let states = match &options.states {
-        Columns::Auto => free
-            .iter()
-            .copied()
-            .filter(|j| !actions.contains(j))
-            .collect(),
-        chosen => chosen_columns(path, header, chosen)?,
+        Columns::Auto => {
+            let rest: Vec<usize> = data_like
+                .iter()
+                .copied()
+                .filter(|j| !actions.contains(j))
+                .collect();
+            let lerobot: Vec<usize> = rest
+                .iter()
+                .copied()
+                .filter(|&j| header[j].starts_with(STATE_PREFIX))
+                .collect();
+            if lerobot.is_empty() {
+                for &j in &rest {
+                    assign(
+                        j,
+                        ColumnUse::State,
+                        "a numeric column with no other role".into(),
+                    );
+                }
+                rest
+            } else {
+                for &j in &rest {
+                    if lerobot.contains(&j) {
+                        assign(
+                            j,
+                            ColumnUse::State,
+                            format!("its name starts with {STATE_PREFIX}"),
+                        );
+                    } else {
+                        assign(
+                            j,
+                            ColumnUse::Unused,
+                            format!("not {STATE_PREFIX}.*; select it with --states"),
+                        );
+                    }
+                }
+                lerobot
+            }
+        }
+        chosen => {
+            let cols = chosen_columns(path, header, chosen)?;
+            for &j in &cols {
+                assign(j, ColumnUse::State, "named by --states".into());
+            }
+            cols
+        }
     };
     if let Some(j) = states.iter().find(|j| actions.contains(j)) {
         return Err(format_error(
@@ -62,6 +248,16 @@ pub(super) fn resolve(
             format!(
                 "column '{}' is selected as both state and action",
                 header[*j]
+            ),
+        ));
+    }
+    if let Some(&j) = states.iter().chain(&actions).find(|&&j| taken(j)) {
+        return Err(format_error(
+            path,
+            format!(
+                "column '{}' is the trajectory, step or group column and cannot also be a \
+                 state or action",
+                header[j]
             ),
         ));
     }
@@ -76,11 +272,25 @@ pub(super) fn resolve(
             ));
         }
     }
+    for (j, role) in roles.iter_mut().enumerate() {
+        if role.used_as == ColumnUse::Unused && role.reason.is_empty() {
+            role.reason = match bookkeeping(&header[j]) {
+                Some(kind) => format!("{kind}, never a state; carried through"),
+                None if !numeric.get(j).copied().unwrap_or(true) => {
+                    "not numeric; carried through".into()
+                }
+                None => "not selected; carried through".into(),
+            };
+        }
+    }
     Ok(Layout {
         states,
         actions,
         trajectory,
         step,
+        group,
+        roles,
+        warnings,
     })
 }
 
@@ -100,13 +310,17 @@ fn optional(
     header: &[String],
     choice: &OptionalColumn,
     conventional: &[&str],
-) -> Result<Option<usize>, DataError> {
+    flag: &str,
+) -> Result<Option<(usize, String)>, DataError> {
     match choice {
         OptionalColumn::Absent => Ok(None),
-        OptionalColumn::Named(name) => position(path, header, name).map(Some),
+        OptionalColumn::Named(name) => {
+            position(path, header, name).map(|j| Some((j, format!("named by {flag}"))))
+        }
         OptionalColumn::Auto => Ok(header
             .iter()
-            .position(|h| conventional.contains(&h.to_ascii_lowercase().as_str()))),
+            .position(|h| conventional.contains(&h.to_ascii_lowercase().as_str()))
+            .map(|j| (j, format!("the conventional name '{}'", header[j])))),
     }
 }
 
@@ -135,17 +349,34 @@ fn chosen_columns(
     }
 }
 
-/// The caller's fixed kind for each action column, if any.
-pub(super) fn overrides(options: &ReadOptions, names: &[String]) -> Vec<Option<ActionDim>> {
-    let by_name: HashMap<&str, &ActionDim> = options
-        .action_dims
-        .iter()
-        .map(|(n, d)| (n.as_str(), d))
-        .collect();
-    names
-        .iter()
-        .map(|n| by_name.get(n.as_str()).map(|d| (*d).clone()))
-        .collect()
+/// The caller's fixed kind for each action column, if any. A declaration names one action
+/// column or, ending in `*`, every action column with that prefix (`action.*`); later
+/// declarations win. Naming no action column is an error, never silently ignored.
+pub(super) fn overrides(
+    path: &Path,
+    options: &ReadOptions,
+    names: &[String],
+) -> Result<Vec<Option<ActionDim>>, DataError> {
+    let mut fixed = vec![None; names.len()];
+    for (spec, dim) in &options.action_dims {
+        let matches: Vec<usize> = match spec.strip_suffix('*') {
+            Some(prefix) => (0..names.len())
+                .filter(|&k| names[k].starts_with(prefix))
+                .collect(),
+            None => names.iter().position(|n| n == spec).into_iter().collect(),
+        };
+        if matches.is_empty() {
+            return Err(DataError::UnknownAction {
+                path: path.to_path_buf(),
+                name: spec.clone(),
+                actions: names.to_vec(),
+            });
+        }
+        for k in matches {
+            fixed[k] = Some(dim.clone());
+        }
+    }
+    Ok(fixed)
 }
 
 /// The parts of a dataset as a reader found them.
@@ -156,6 +387,7 @@ pub(super) struct Parts {
     pub action_names: Vec<String>,
     pub trajectory: Option<Vec<u32>>,
     pub step: Option<Vec<u32>>,
+    pub group: Option<Vec<u32>>,
     pub original_row: Option<Vec<usize>>,
     /// Kinds the file itself declares (JSON), per action column.
     pub declared: Option<ActionSpace>,
@@ -180,7 +412,7 @@ pub(super) fn assemble(
             ),
         ));
     }
-    let fixed = overrides(options, &parts.action_names);
+    let fixed = overrides(path, options, &parts.action_names)?;
     let inferred = ActionSpace::infer(&parts.actions, &options.inference)?;
     let dims = (0..parts.actions.cols())
         .map(|k| {
@@ -200,6 +432,9 @@ pub(super) fn assemble(
         .action_space(ActionSpace::new(dims)?)
         .trajectory(trajectory)
         .step(step);
+    if let Some(group) = parts.group {
+        builder = builder.group(group);
+    }
     if let Some(rows) = parts.original_row {
         builder = builder.original_row(rows);
     }
@@ -264,6 +499,7 @@ pub(super) fn split_table(
         action_names: names(&layout.actions),
         trajectory: index_column(layout.trajectory)?,
         step: index_column(layout.step)?,
+        group: index_column(layout.group)?,
         original_row: None,
         declared: None,
     })
@@ -315,12 +551,15 @@ pub(super) fn reselect(
         },
         trajectory: OptionalColumn::Absent,
         step: OptionalColumn::Absent,
+        group: OptionalColumn::Absent,
         ..ReadOptions::default()
     };
-    let layout = resolve(path, &header, &auto_options)?;
+    let numeric = vec![true; header.len()];
+    let layout = resolve(path, &header, &numeric, &auto_options)?;
     let mut out = split_table(path, &header, &table, &layout)?;
     out.trajectory = parts.trajectory;
     out.step = parts.step;
+    out.group = parts.group;
     out.original_row = parts.original_row;
     // A declared action space belongs to the original action columns; keep the entries of
     // those that are still actions.
@@ -333,4 +572,43 @@ pub(super) fn reselect(
         dims.and_then(|d| ActionSpace::new(d).ok())
     });
     Ok(out)
+}
+
+/// The roles of a file that itself splits states from actions (JSON, `.npz`).
+pub(super) fn with_file_roles(data: Dataset, options: &ReadOptions) -> super::Loaded {
+    let reason = |columns: &Columns, flag: &str, what: &str| match columns {
+        Columns::Auto => format!("the file's {what}"),
+        _ => format!("named by {flag}"),
+    };
+    let state_reason = reason(&options.states, "--states", "states");
+    let action_reason = reason(&options.actions, "--actions", "actions");
+    let columns = data
+        .state_names()
+        .iter()
+        .map(|n| (n, ColumnUse::State, &state_reason))
+        .chain(
+            data.action_names()
+                .iter()
+                .map(|n| (n, ColumnUse::Action, &action_reason)),
+        )
+        .map(|(name, used_as, reason)| ColumnRole {
+            name: name.clone(),
+            used_as,
+            reason: reason.clone(),
+        })
+        .collect();
+    super::Loaded {
+        data,
+        columns,
+        warnings: Vec::new(),
+    }
+}
+
+/// A dataset read from a table, with the layout's roles and warnings.
+pub(super) fn loaded(data: Dataset, layout: Layout) -> super::Loaded {
+    super::Loaded {
+        data,
+        columns: layout.roles,
+        warnings: layout.warnings,
+    }
 }
