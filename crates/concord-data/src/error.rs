@@ -189,7 +189,7 @@ pub enum DataError {
         message: String,
     },
     /// An extension this crate cannot read or write.
-    #[error("{}: unsupported file type (use .csv, .json, .npy or .npz)", path.display())]
+    #[error("{}: unsupported file type (use .csv, .json, .npy, .npz, .hdf5/.h5, or a LeRobot dataset directory)", path.display())]
     UnsupportedFormat {
         /// The file.
         path: PathBuf,

@@ -38,6 +38,49 @@ pub fn write_with(
     Ok(())
 }
 
+/// Builds a directory output through `fill` in a temporary sibling directory, then renames
+/// it to `path` (replacing an existing directory there only after the new one is complete).
+/// A failed build leaves `path` as it was and removes the partial copy.
+pub fn write_dir(
+    path: &Path,
+    fill: impl FnOnce(&Path) -> Result<(), DataError>,
+) -> Result<(), DataError> {
+    let fail = |source| DataError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let staging = tempfile::Builder::new()
+        .prefix(".concord-")
+        .suffix(".tmp")
+        .tempdir_in(parent)
+        .map_err(fail)?;
+    fill(staging.path())?;
+    if path.is_dir() {
+        // Move the old directory aside first, so that the rename below cannot fail on a
+        // non-empty target, and delete it only once the new one is in place.
+        let old = tempfile::Builder::new()
+            .prefix(".concord-old-")
+            .tempdir_in(parent)
+            .map_err(fail)?;
+        let aside = old.path().join("previous");
+        std::fs::rename(path, &aside).map_err(fail)?;
+        if let Err(e) = std::fs::rename(staging.path(), path) {
+            // Put the old directory back; the new one is dropped with `staging`.
+            let _ = std::fs::rename(&aside, path);
+            return Err(fail(e));
+        }
+    } else {
+        std::fs::rename(staging.path(), path).map_err(fail)?;
+    }
+    // The staging directory now is `path`; keep it from being removed on drop.
+    let _ = staging.keep();
+    Ok(())
+}
+
 /// A replaced file keeps its permissions; on Unix a new one gets the usual `rw-r--r--`
 /// rather than the owner-only mode temporary files are created with.
 fn final_permissions(path: &Path) -> Option<std::fs::Permissions> {

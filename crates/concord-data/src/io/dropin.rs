@@ -33,6 +33,8 @@ pub fn write_like_input(
         Format::Npy => npy_like(input, output, data),
         Format::Npz => npz_like(input, options, output, data),
         Format::Json => super::write(output, data),
+        Format::LeRobot => super::lerobot::write_back(input, options, output, data),
+        Format::Hdf5 => super::hdf5::write_back(input, options, output, data),
     }
 }
 
@@ -46,7 +48,7 @@ fn rows_by_source(data: &Dataset) -> HashMap<usize, usize> {
 }
 
 /// The actions in source-row order, for formats that keep every row.
-fn actions_in_source_order(
+pub(super) fn actions_in_source_order(
     input: &Path,
     data: &Dataset,
     source_rows: usize,

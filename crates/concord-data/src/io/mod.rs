@@ -56,13 +56,16 @@
 mod atomic;
 mod csv;
 mod dropin;
+mod hdf5;
 mod json;
+pub mod lerobot;
+mod lerobot_stats;
 mod npy;
 mod select;
 
 use std::path::{Path, PathBuf};
 
-pub use self::atomic::{ensure_not_input, write_with};
+pub use self::atomic::{ensure_not_input, write_dir, write_with};
 pub use self::dropin::write_like_input;
 pub use self::select::{ColumnRole, ColumnUse};
 use crate::{ActionDim, DataError, Dataset, Inference};
@@ -151,11 +154,18 @@ pub enum Format {
     Npy,
     /// `.npz`
     Npz,
+    /// A LeRobot dataset directory (`meta/info.json` and parquet files under `data/`).
+    LeRobot,
+    /// `.hdf5` / `.h5`: a robomimic or Minari file.
+    Hdf5,
 }
 
 impl Format {
-    /// The format a path's extension names.
+    /// The format of a path: a LeRobot dataset directory, or the format its extension names.
     pub fn of(path: &Path) -> Result<Self, DataError> {
+        if lerobot::is_dataset(path) {
+            return Ok(Format::LeRobot);
+        }
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -165,6 +175,7 @@ impl Format {
             Some("json") => Ok(Format::Json),
             Some("npy") => Ok(Format::Npy),
             Some("npz") => Ok(Format::Npz),
+            Some("hdf5" | "h5") => Ok(Format::Hdf5),
             _ => Err(DataError::UnsupportedFormat {
                 path: path.to_path_buf(),
             }),
@@ -199,6 +210,8 @@ pub fn load(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Loaded, Dat
         Format::Json => select::with_file_roles(json::read(path, options)?, options),
         Format::Npy => npy::read_npy(path, options)?,
         Format::Npz => select::with_file_roles(npy::read_npz(path, options)?, options),
+        Format::LeRobot => lerobot::read(path, options)?,
+        Format::Hdf5 => hdf5::read(path, options)?,
     };
     if loaded.data.len() < 2 {
         return Err(DataError::TooFewRows {
@@ -218,6 +231,10 @@ pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
         Format::Json => json::write(out, data),
         Format::Npy => npy::write_npy(out, data),
         Format::Npz => npy::write_npz(out, data),
+        Format::LeRobot | Format::Hdf5 => Err(std::io::Error::other(
+            "LeRobot datasets and HDF5 files are written back from the file they were read \
+             from (same format in and out)",
+        )),
     })
 }
 

@@ -1,0 +1,505 @@
+//! robomimic and Minari HDF5 files, read with the pure-Rust `hdf5-pure` crate and written
+//! back by editing a byte copy of the input in place.
+//!
+//! **robomimic** (also MimicGen, LIBERO): `data/demo_N/{obs/<key>, actions, rewards, dones,
+//! states}` with attributes `total` and `env_args` on `data`, `num_samples` on each demo,
+//! and filter keys under `mask/`. States are the low-dimensional `obs` keys (every 1-D or
+//! 2-D numeric dataset, images excluded; `--states eef_pos,joint_feat` to choose), actions
+//! `actions`, the trajectory the demo's number `N`, the step the row within the demo. The
+//! `states` dataset is the simulator's state, not an observation, and is not read.
+//!
+//! **Minari**: `episode_N/{observations, actions, rewards, terminations, truncations}`,
+//! where `observations` has one row more than `actions` (the final observation) and is a
+//! dataset or, for a dictionary observation space, a group of datasets. Row `t` pairs
+//! observation `t` with action `t`.
+//!
+//! Demos and episodes are read in the order of their numbers. Columns are named
+//! `<key>` (a 1-D dataset) or `<key>.<i>` (column `i` of a 2-D one).
+//!
+//! A cleaned file is the input copied byte for byte, with each changed episode's `actions`
+//! overwritten in place (same type, same shape): every other group, dataset, attribute and
+//! mask is unchanged.
+
+use std::path::{Path, PathBuf};
+
+use hdf5_pure::{DType, File};
+
+use super::select::{self, ColumnRole, ColumnUse, Parts};
+use super::{Columns, Loaded, ReadOptions, format_error};
+use crate::{DataError, Dataset, Matrix};
+
+/// The two layouts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Robomimic,
+    Minari,
+}
+
+/// One demo or episode: its number and group path.
+struct Episode {
+    number: u32,
+    group: String,
+}
+
+fn hdf5_error(path: &Path) -> impl Fn(hdf5_pure::Error) -> DataError + '_ {
+    move |e| format_error(path, e.to_string())
+}
+
+/// The numbered groups `prefix<N>` among `names`, by number.
+fn numbered(names: &[String], prefix: &str, parent: &str) -> Vec<Episode> {
+    let mut found: Vec<Episode> = names
+        .iter()
+        .filter_map(|name| {
+            let number = name.strip_prefix(prefix)?.parse::<u32>().ok()?;
+            Some(Episode {
+                number,
+                group: format!("{parent}{name}"),
+            })
+        })
+        .collect();
+    found.sort_by_key(|e| e.number);
+    found
+}
+
+fn layout(path: &Path, file: &File) -> Result<(Kind, Vec<Episode>), DataError> {
+    let err = hdf5_error(path);
+    let top = file.root().groups().map_err(&err)?;
+    if top.iter().any(|g| g == "data") {
+        let demos = file.group("data").map_err(&err)?.groups().map_err(&err)?;
+        let episodes = numbered(&demos, "demo_", "data/");
+        if !episodes.is_empty() {
+            return Ok((Kind::Robomimic, episodes));
+        }
+    }
+    let episodes = numbered(&top, "episode_", "");
+    if !episodes.is_empty() {
+        return Ok((Kind::Minari, episodes));
+    }
+    Err(format_error(
+        path,
+        format!(
+            "neither a robomimic file (data/demo_N groups) nor a Minari file (episode_N \
+             groups); top-level groups: {}",
+            top.join(", ")
+        ),
+    ))
+}
+
+/// A numeric dataset as rows of `f64`, with its row count and width.
+struct Table {
+    rows: usize,
+    width: usize,
+    values: Vec<f64>,
+}
+
+fn table(path: &Path, file: &File, name: &str) -> Result<Table, DataError> {
+    let err = hdf5_error(path);
+    let dataset = file.dataset(name).map_err(&err)?;
+    let shape = dataset.shape().map_err(&err)?;
+    let (rows, width) = match shape[..] {
+        [rows] => (rows as usize, 1),
+        [rows, width] => (rows as usize, width as usize),
+        _ => {
+            return Err(format_error(
+                path,
+                format!("'{name}' has shape {shape:?}; expected 1 or 2 dimensions"),
+            ));
+        }
+    };
+    if !is_numeric(&dataset.dtype().map_err(&err)?) {
+        return Err(format_error(path, format!("'{name}' is not numeric")));
+    }
+    let values = dataset.read_f64().map_err(&err)?;
+    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
+        return Err(format_error(
+            path,
+            format!(
+                "'{name}' row {}, column {}: {} is not a finite number",
+                pos / width.max(1),
+                pos % width.max(1),
+                values[pos]
+            ),
+        ));
+    }
+    Ok(Table {
+        rows,
+        width,
+        values,
+    })
+}
+
+fn is_numeric(dtype: &DType) -> bool {
+    matches!(
+        dtype,
+        DType::F32
+            | DType::F64
+            | DType::I8
+            | DType::I16
+            | DType::I32
+            | DType::I64
+            | DType::U8
+            | DType::U16
+            | DType::U32
+            | DType::U64
+    )
+}
+
+/// Whether a dataset is a low-dimensional numeric one (not an image).
+fn is_low_dim(file: &File, name: &str) -> bool {
+    file.dataset(name).is_ok_and(|d| {
+        d.shape().is_ok_and(|s| s.len() <= 2) && d.dtype().is_ok_and(|t| is_numeric(&t))
+    })
+}
+
+/// Where an episode's observations are: the group of per-key datasets (robomimic's
+/// `obs`, a Minari dictionary space) or one dataset (a Minari box space).
+enum Observations {
+    Keys(String),
+    Single(String),
+}
+
+fn observations(
+    path: &Path,
+    file: &File,
+    kind: Kind,
+    episode: &str,
+) -> Result<Observations, DataError> {
+    let err = hdf5_error(path);
+    let group = file.group(episode).map_err(&err)?;
+    match kind {
+        Kind::Robomimic => Ok(Observations::Keys(format!("{episode}/obs"))),
+        Kind::Minari
+            if group
+                .groups()
+                .map_err(&err)?
+                .iter()
+                .any(|g| g == "observations") =>
+        {
+            Ok(Observations::Keys(format!("{episode}/observations")))
+        }
+        Kind::Minari => Ok(Observations::Single(format!("{episode}/observations"))),
+    }
+}
+
+/// The state keys (dataset names within the observation group) and the action dataset
+/// name, by the options, checked against the first episode.
+struct Keys {
+    states: Vec<String>,
+    action: String,
+    /// Every observation key of the first episode, for the roles.
+    all_observations: Vec<String>,
+}
+
+fn keys(
+    path: &Path,
+    file: &File,
+    kind: Kind,
+    first: &Episode,
+    options: &ReadOptions,
+) -> Result<Keys, DataError> {
+    let err = hdf5_error(path);
+    let observed = observations(path, file, kind, &first.group)?;
+    let all_observations = match &observed {
+        Observations::Keys(group) => file.group(group).map_err(&err)?.datasets().map_err(&err)?,
+        Observations::Single(_) => vec!["observations".to_owned()],
+    };
+    let low_dim: Vec<String> = all_observations
+        .iter()
+        .filter(|k| match &observed {
+            Observations::Keys(group) => is_low_dim(file, &format!("{group}/{k}")),
+            Observations::Single(name) => is_low_dim(file, name),
+        })
+        .cloned()
+        .collect();
+    let unknown = |name: &str, available: &[String]| DataError::UnknownColumn {
+        path: path.to_path_buf(),
+        name: name.to_owned(),
+        available: available.to_vec(),
+    };
+    let states = match &options.states {
+        Columns::Auto => low_dim.clone(),
+        Columns::Names(names) => names
+            .iter()
+            .map(|n| {
+                if low_dim.contains(n) {
+                    Ok(n.clone())
+                } else {
+                    Err(unknown(n, &low_dim))
+                }
+            })
+            .collect::<Result<_, _>>()?,
+        Columns::Prefix(prefix) => {
+            let found: Vec<String> = low_dim
+                .iter()
+                .filter(|k| k.starts_with(prefix.as_str()))
+                .cloned()
+                .collect();
+            if found.is_empty() {
+                return Err(unknown(&format!("{prefix}*"), &low_dim));
+            }
+            found
+        }
+    };
+    if states.is_empty() {
+        return Err(format_error(
+            path,
+            format!("'{}' has no low-dimensional observations", first.group),
+        ));
+    }
+    let episode_datasets = file
+        .group(&first.group)
+        .map_err(&err)?
+        .datasets()
+        .map_err(&err)?;
+    let action = match &options.actions {
+        Columns::Auto => "actions".to_owned(),
+        Columns::Names(names) if names.len() == 1 => names[0].clone(),
+        _ => {
+            return Err(format_error(
+                path,
+                "--actions names one dataset of each episode (default 'actions')",
+            ));
+        }
+    };
+    if !episode_datasets.contains(&action) {
+        return Err(unknown(&action, &episode_datasets));
+    }
+    Ok(Keys {
+        states,
+        action,
+        all_observations,
+    })
+}
+
+fn column_names(key: &str, width: usize) -> Vec<String> {
+    if width == 1 {
+        vec![key.to_owned()]
+    } else {
+        (0..width).map(|i| format!("{key}.{i}")).collect()
+    }
+}
+
+/// Reads a robomimic or Minari file.
+pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataError> {
+    let file = File::open(path).map_err(hdf5_error(path))?;
+    let (kind, episodes) = layout(path, &file)?;
+    let keys = keys(path, &file, kind, &episodes[0], options)?;
+    let mut states = Vec::new();
+    let mut actions = Vec::new();
+    let mut trajectory = Vec::new();
+    let mut step = Vec::new();
+    let mut state_names: Option<Vec<String>> = None;
+    let mut action_names: Option<Vec<String>> = None;
+    for episode in &episodes {
+        let action = table(path, &file, &format!("{}/{}", episode.group, keys.action))?;
+        let n = action.rows;
+        let observed = observations(path, &file, kind, &episode.group)?;
+        let mut parts = Vec::new();
+        let mut names = Vec::new();
+        for key in &keys.states {
+            let name = match &observed {
+                Observations::Keys(group) => format!("{group}/{key}"),
+                Observations::Single(name) => name.clone(),
+            };
+            let t = table(path, &file, &name)?;
+            // Minari stores the final observation too; robomimic one per action.
+            let expected = if kind == Kind::Minari { n + 1 } else { n };
+            if t.rows != expected {
+                return Err(format_error(
+                    path,
+                    format!(
+                        "'{name}' has {} rows for {n} actions (expected {expected})",
+                        t.rows
+                    ),
+                ));
+            }
+            names.extend(column_names(key, t.width));
+            parts.push(t);
+        }
+        for i in 0..n {
+            for part in &parts {
+                states.extend_from_slice(&part.values[i * part.width..(i + 1) * part.width]);
+            }
+        }
+        let these_actions = column_names(&keys.action, action.width);
+        for (seen, these) in [
+            (&mut state_names, names),
+            (&mut action_names, these_actions),
+        ] {
+            match seen {
+                Some(first) if *first != these => {
+                    return Err(format_error(
+                        path,
+                        format!(
+                            "'{}' has other columns ({}) than the first episode ({})",
+                            episode.group,
+                            these.join(", "),
+                            first.join(", ")
+                        ),
+                    ));
+                }
+                Some(_) => {}
+                None => *seen = Some(these),
+            }
+        }
+        actions.extend_from_slice(&action.values);
+        trajectory.extend(std::iter::repeat_n(episode.number, n));
+        step.extend((0..n).map(|i| u32::try_from(i).unwrap_or(u32::MAX)));
+    }
+    let state_names = state_names.unwrap_or_default();
+    let action_names = action_names.unwrap_or_default();
+    let rows = trajectory.len();
+    let parts = Parts {
+        states: Matrix::new(rows, state_names.len(), states)?,
+        actions: Matrix::new(rows, action_names.len(), actions)?,
+        state_names,
+        action_names,
+        trajectory: Some(trajectory),
+        step: Some(step),
+        group: None,
+        original_row: None,
+        declared: None,
+    };
+    let data = select::assemble(path, parts, options)?;
+    Ok(Loaded {
+        columns: roles(kind, &keys, options),
+        data,
+        warnings: Vec::new(),
+    })
+}
+
+fn roles(kind: Kind, keys: &Keys, options: &ReadOptions) -> Vec<ColumnRole> {
+    let role = |name: &str, used_as, reason: &str| ColumnRole {
+        name: name.to_owned(),
+        used_as,
+        reason: reason.to_owned(),
+    };
+    let observation = if kind == Kind::Robomimic {
+        "obs"
+    } else {
+        "observations"
+    };
+    let mut roles: Vec<ColumnRole> = keys
+        .all_observations
+        .iter()
+        .map(|k| {
+            let name = format!("{observation}/{k}");
+            if keys.states.contains(k) {
+                let reason = if options.states == Columns::Auto {
+                    "a low-dimensional observation"
+                } else {
+                    "named by --states"
+                };
+                role(&name, ColumnUse::State, reason)
+            } else {
+                role(
+                    &name,
+                    ColumnUse::Unused,
+                    "an image or unselected observation; left untouched",
+                )
+            }
+        })
+        .collect();
+    roles.push(role(
+        &keys.action,
+        ColumnUse::Action,
+        "the episode's actions",
+    ));
+    let group = if kind == Kind::Robomimic {
+        "data/demo_N"
+    } else {
+        "episode_N"
+    };
+    roles.push(role(
+        group,
+        ColumnUse::Trajectory,
+        "the demo or episode number N",
+    ));
+    roles
+}
+
+/// Writes `data`, read from `input`, as a copy of `input` whose `actions` datasets hold the
+/// cleaned values; every other byte of the file is copied unchanged.
+pub(super) fn write_back(
+    input: &Path,
+    options: &ReadOptions,
+    output: &Path,
+    data: &Dataset,
+) -> Result<(), DataError> {
+    let source = File::open(input).map_err(hdf5_error(input))?;
+    let (kind, episodes) = layout(input, &source)?;
+    let keys = keys(input, &source, kind, &episodes[0], options)?;
+    let mut plan: Vec<(String, std::ops::Range<usize>, DType)> = Vec::new();
+    let mut start = 0;
+    let mut before = Vec::new();
+    for episode in &episodes {
+        let name = format!("{}/{}", episode.group, keys.action);
+        let t = table(input, &source, &name)?;
+        let dtype = source
+            .dataset(&name)
+            .and_then(|d| d.dtype())
+            .map_err(hdf5_error(input))?;
+        plan.push((name, start..start + t.rows, dtype));
+        start += t.rows;
+        before.extend(t.values);
+    }
+    drop(source);
+    let after = super::dropin::actions_in_source_order(input, data, start)?;
+    edit_copy(input, output, |file, staged| {
+        let err = hdf5_error(staged);
+        let k = after.cols();
+        for (name, rows, dtype) in &plan {
+            let new = &after.as_slice()[rows.start * k..rows.end * k];
+            let old = &before[rows.start * k..rows.end * k];
+            if new.iter().zip(old).all(|(a, b)| a.to_bits() == b.to_bits()) {
+                continue;
+            }
+            let mut dataset = file.dataset(name).map_err(&err)?;
+            match dtype {
+                // Labels are values some demonstrator gave, so narrowing is exact.
+                DType::F32 => {
+                    let values: Vec<f32> = new.iter().map(|&v| v as f32).collect();
+                    dataset.write(&values).map_err(&err)?;
+                }
+                DType::F64 => dataset.write(new).map_err(&err)?,
+                other => {
+                    return Err(format_error(
+                        input,
+                        format!("'{name}' holds {other} values, which cannot be written back"),
+                    ));
+                }
+            }
+        }
+        file.commit().map_err(&err)
+    })
+}
+
+/// Copies `input` to a temporary file beside `output`, lets `edit` change it in place,
+/// and renames it to `output` only when the edit succeeded.
+fn edit_copy(
+    input: &Path,
+    output: &Path,
+    edit: impl FnOnce(&File, &Path) -> Result<(), DataError>,
+) -> Result<(), DataError> {
+    let fail = |source| DataError::Write {
+        path: output.to_path_buf(),
+        source,
+    };
+    let dir: PathBuf = match output.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let temp = tempfile::Builder::new()
+        .prefix(".concord-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(fail)?;
+    std::fs::copy(input, temp.path()).map_err(fail)?;
+    {
+        let file = File::open_rw(temp.path()).map_err(hdf5_error(output))?;
+        edit(&file, temp.path())?;
+        file.close().map_err(hdf5_error(output))?;
+    }
+    temp.persist(output).map_err(|e| fail(e.error))?;
+    Ok(())
+}

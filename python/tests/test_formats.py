@@ -1,0 +1,151 @@
+"""Concord's real-format outputs, loaded by the real libraries.
+
+`concord clean` is run (as a user would, through the CLI binary) on the LeRobot v2.1/v3.0,
+robomimic and Minari fixtures of fixtures/formats/; the outputs are then opened with
+`lerobot`'s `LeRobotDataset` and with `h5py`, and compared with the inputs: the same rows,
+every value outside the changed actions equal, and the actions equal to Concord's
+`changes.csv`. The binary is $CONCORD_BIN, else target/{release,debug}/concord.
+
+Needs only python/requirements-formats.txt, not Concord's Python package.
+"""
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+FIXTURES = ROOT / "fixtures" / "formats"
+# The fast detector, so that the test takes seconds; what it finds does not matter here,
+# only that every change lands where changes.csv says and nothing else moves.
+CLEAN = ["--detector", "cva", "--quiet"]
+
+
+def concord_bin() -> str:
+    if "CONCORD_BIN" in os.environ:
+        return os.environ["CONCORD_BIN"]
+    for profile in ("release", "debug"):
+        candidate = ROOT / "target" / profile / "concord"
+        if candidate.exists():
+            return str(candidate)
+    pytest.fail("no concord binary: build it with `cargo build -p concord-cli`")
+
+
+def clean(source: Path, out: Path, *extra: str) -> list[dict]:
+    result = subprocess.run(
+        [concord_bin(), *CLEAN, "clean", str(source), "-o", str(out), *extra],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stderr
+    changes = out.parent / f"{out.name.split('.')[0]}.changes.csv"
+    if out.is_dir():
+        changes = out.with_name(out.name + ".changes.csv")
+    with changes.open() as f:
+        return list(csv.DictReader(f))
+
+
+def expected_actions(before: np.ndarray, changes: list[dict], names: list[str]) -> np.ndarray:
+    after = before.astype(np.float64).copy()
+    for c in changes:
+        after[int(c["row"]), names.index(c["dimension"])] = float(c["new"])
+    return after
+
+
+@pytest.mark.parametrize("version", ["v21", "v30"])
+def test_lerobot_output_loads_with_lerobot(tmp_path, version):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    source = FIXTURES / f"lerobot_{version}"
+    out = tmp_path / "cleaned"
+    changes = clean(source, out)
+    assert changes, "the fixture's demonstrations conflict; clean should change something"
+
+    original = LeRobotDataset("concord/obstacle2d", root=source)
+    cleaned = LeRobotDataset("concord/obstacle2d", root=out)
+    assert cleaned.meta.total_episodes == original.meta.total_episodes
+    assert len(cleaned) == len(original)
+
+    before = np.stack([np.asarray(original.hf_dataset[i]["action"]) for i in range(len(original))])
+    after = np.stack([np.asarray(cleaned.hf_dataset[i]["action"]) for i in range(len(cleaned))])
+    names = [f"action.{n}" for n in original.meta.features["action"]["names"]]
+    np.testing.assert_array_equal(after, expected_actions(before, changes, names).astype(np.float32))
+    for key in original.hf_dataset.column_names:
+        if key == "action":
+            continue
+        a = np.asarray([np.asarray(v) for v in original.hf_dataset[key]])
+        b = np.asarray([np.asarray(v) for v in cleaned.hf_dataset[key]])
+        np.testing.assert_array_equal(a, b, err_msg=key)
+    # A frame comes back through LeRobot's own __getitem__ with the cleaned action.
+    row = int(changes[0]["row"])
+    np.testing.assert_array_equal(np.asarray(cleaned[row]["action"]), after[row])
+
+    stats = cleaned.meta.stats["action"]
+    np.testing.assert_allclose(stats["min"], after.min(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(stats["max"], after.max(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(stats["mean"], after.mean(axis=0), rtol=1e-5)
+
+
+def walk(f: h5py.File) -> dict:
+    """Every dataset's values and every object's attributes, by path."""
+    found = {}
+
+    def visit(name, obj):
+        attrs = {k: np.asarray(v).tolist() for k, v in obj.attrs.items()}
+        value = obj[()] if isinstance(obj, h5py.Dataset) else None
+        found[name] = (attrs, value)
+
+    f.visititems(visit)
+    found["/"] = ({k: np.asarray(v).tolist() for k, v in f.attrs.items()}, None)
+    return found
+
+
+@pytest.mark.parametrize(
+    "name, episode, first",
+    [("robomimic.hdf5", "data/demo_{}", 0), ("minari.hdf5", "episode_{}", 0)],
+)
+def test_hdf5_output_opens_with_h5py_and_only_actions_change(tmp_path, name, episode, first):
+    source = FIXTURES / name
+    out = tmp_path / name
+    changes = clean(source, out)
+    assert changes
+    with h5py.File(source, "r") as a, h5py.File(out, "r") as b:
+        before, after = walk(a), walk(b)
+        assert before.keys() == after.keys()
+        action_paths = {p for p in before if p.endswith("/actions")}
+        for path in before:
+            assert before[path][0] == after[path][0], f"attributes of {path}"
+            if path not in action_paths and before[path][1] is not None:
+                np.testing.assert_array_equal(before[path][1], after[path][1], err_msg=path)
+        # Rows are the episodes' actions in the order of their numbers.
+        paths = sorted(action_paths, key=lambda p: int(p.split("/")[-2].split("_")[-1]))
+        old = np.concatenate([a[p][()] for p in paths])
+        new = np.concatenate([b[p][()] for p in paths])
+        assert new.dtype == old.dtype
+        names = [f"actions.{k}" for k in range(old.shape[1])]
+        np.testing.assert_array_equal(new, expected_actions(old, changes, names).astype(old.dtype))
+
+
+def test_lerobot_style_csv_is_a_drop_in_file(tmp_path):
+    source = FIXTURES / "obstacle2d_lerobot_names.csv"
+    out = tmp_path / "cleaned.csv"
+    changes = clean(source, out)
+    with source.open() as f:
+        before = list(csv.reader(f))
+    with out.open() as f:
+        after = list(csv.reader(f))
+    assert before[0] == after[0]
+    assert len(before) == len(after)
+    changed = {(int(c["row"]), c["dimension"]) for c in changes}
+    for i, (a, b) in enumerate(zip(before[1:], after[1:])):
+        for j, (x, y) in enumerate(zip(a, b)):
+            if (i, before[0][j]) in changed:
+                assert float(y) != float(x)
+            else:
+                assert x == y, (i, before[0][j])
