@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 FIXTURES = ROOT / "fixtures" / "formats"
 # The fast detector, so that the test takes seconds; what it finds does not matter here,
 # only that every change lands where changes.csv says and nothing else moves.
-CLEAN = ["--detector", "cva", "--quiet"]
+CLEAN = ["--detector", "cva"]
 
 
 def concord_bin() -> str:
@@ -39,14 +39,12 @@ def concord_bin() -> str:
 
 def clean(source: Path, out: Path, *extra: str) -> list[dict]:
     result = subprocess.run(
-        [concord_bin(), *CLEAN, "clean", str(source), "-o", str(out), *extra],
+        [concord_bin(), "--quiet", "clean", str(source), "-o", str(out), *CLEAN, *extra],
         capture_output=True,
         text=True,
     )
     assert result.returncode == 0, result.stderr
     changes = out.parent / f"{out.name.split('.')[0]}.changes.csv"
-    if out.is_dir():
-        changes = out.with_name(out.name + ".changes.csv")
     with changes.open() as f:
         return list(csv.DictReader(f))
 

@@ -29,7 +29,7 @@ pub struct DataArgs {
     /// such column).
     #[arg(long, value_name = "COL")]
     pub step: Option<String>,
-    /// Group (task) column: rows of different groups never conflict (default: one named
+    /// Group (task) column (default: one named
     /// task_index/task_id/task, if any; 'none' for no such column).
     #[arg(long, value_name = "COL")]
     pub group: Option<String>,
@@ -88,6 +88,16 @@ impl DataArgs {
         let loaded = concord_data::io::load(&self.file, &self.read_options()?)?;
         for warning in &loaded.warnings {
             eprintln!("concord: warning: {}: {warning}", self.file.display());
+        }
+        let groups: std::collections::BTreeSet<u32> = loaded.data.group().iter().copied().collect();
+        if groups.len() > 1 {
+            eprintln!(
+                "concord: warning: {}: {} groups (tasks); conflicts are not yet kept within a \
+                 group, so rows of different tasks are compared (pass --group none to silence \
+                 this, or clean each task's rows separately)",
+                self.file.display(),
+                groups.len()
+            );
         }
         Ok(loaded)
     }

@@ -99,10 +99,7 @@ fn print_text(r: &Report<'_>) {
         r.trajectory_lengths.mean
     );
     if r.groups > 1 {
-        println!(
-            "  {} groups (tasks); rows of different groups never conflict",
-            r.groups
-        );
+        println!("  {} groups (tasks)", r.groups);
     }
     println!();
     let w = r

@@ -28,7 +28,7 @@
 //! | `file` | string | the path as given |
 //! | `rows` | integer | number of state-action pairs |
 //! | `trajectories` | integer | number of distinct trajectory ids |
-//! | `groups` | integer | number of distinct groups (tasks); rows of different groups never conflict |
+//! | `groups` | integer | number of distinct groups (tasks) |
 //! | `roles` | array | every input column in input order: `name`, `role` (`state`/`action`/`trajectory`/`step`/`group`/`unused`), `reason` (how the role was decided) |
 //! | `warnings` | array of strings | roles the reader had to guess (also printed on stderr by every command) |
 //! | `trajectory_lengths` | object | `min`, `max`, `mean` rows per trajectory |

@@ -14,8 +14,8 @@ use crate::{ActionSpace, CellProblem, CellRef, DataError, Matrix};
 /// - every row has a trajectory id, a step, a group and an original row index.
 ///
 /// A *group* is a task (LeRobot's `task_index`): demonstrations of different groups answer
-/// different questions and never conflict with each other. Without a group column every
-/// row is in group 0.
+/// different questions and should never be compared. Without a group column every row is
+/// in group 0. (The conflict and cleaning crates do not separate groups yet.)
 ///
 /// Rows keep their input order. `original_row(i)` is the 0-based index of row `i` in the
 /// source it was read from, so a correction can always be traced to an input line.
@@ -295,7 +295,7 @@ impl Dataset {
         &self.step
     }
 
-    /// Group (task) id of every row; rows of different groups never conflict.
+    /// Group (task) id of every row.
     pub fn group(&self) -> &[u32] {
         &self.group
     }

@@ -494,6 +494,11 @@ fn roles(
                     ColumnUse::Unused,
                     "an image or video: not read, left untouched".into(),
                 )
+            } else if let Some(kind) = select::bookkeeping(&name) {
+                (
+                    ColumnUse::Unused,
+                    format!("{kind}, never a state; left untouched"),
+                )
             } else {
                 (
                     ColumnUse::Unused,

@@ -132,7 +132,7 @@ pub struct ReadOptions {
     pub trajectory: OptionalColumn,
     /// Step column.
     pub step: OptionalColumn,
-    /// Group (task) column: rows of different groups never conflict.
+    /// Group (task) column.
     pub group: OptionalColumn,
     /// Array names of an `.npz` archive.
     pub arrays: ArrayNames,

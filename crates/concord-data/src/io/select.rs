@@ -47,7 +47,7 @@ pub enum ColumnUse {
     Trajectory,
     /// The step (frame) within the trajectory.
     Step,
-    /// The group (task): rows of different groups never conflict.
+    /// The group (task) the row belongs to.
     Group,
     /// Not read; carried through to a drop-in output unchanged.
     Unused,
@@ -81,7 +81,7 @@ pub(super) struct Layout {
 
 /// Why a column that has no role of its own is never a state: ids, time stamps, done flags
 /// and rewards describe the recording, not the situation the demonstrator answered.
-fn bookkeeping(name: &str) -> Option<&'static str> {
+pub(super) fn bookkeeping(name: &str) -> Option<&'static str> {
     let lower = name.to_ascii_lowercase();
     match lower.as_str() {
         "index" | "id" | "row" | "frame_id" | "global_index" => Some("a row index"),
