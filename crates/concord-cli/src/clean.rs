@@ -193,9 +193,10 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
 /// format (every input column kept, only action cells changed), else in the output's format.
 fn write_cleaned(args: &CleanArgs, cleaned: &Dataset) -> Result<(), CliError> {
     let input = &args.data.file;
-    let same_format = Format::of(input)
-        .ok()
-        .is_some_and(|f| Format::of(&args.output).ok() == Some(f));
+    let input_format = Format::of(input).ok();
+    // A LeRobot dataset is cleaned into a directory, which does not exist yet.
+    let same_format = input_format == Some(Format::LeRobot)
+        || input_format.is_some_and(|f| Format::of(&args.output).ok() == Some(f));
     if same_format {
         write_like_input(input, &args.data.read_options()?, &args.output, cleaned)?;
     } else {
