@@ -19,7 +19,9 @@
 //!
 //! [`option_classes`] runs one pass; [`IterativeCleaner`] runs one after every new trajectory
 //! with label reset and a warm-started detector. [`correction_outcome`] measures a correction
-//! with the opposing-pair metric behind the thesis' Table 4.4.
+//! with the opposing-pair metric behind the thesis' Table 4.4 and judges every rewritten row
+//! on the data's own scales ([`JudgeScales`]): invented actions (no demonstrator did that
+//! near the state) and stalled rows (a moving action rewritten to one that barely moves).
 //!
 //! ```
 //! use concord_data::{Dataset, Matrix, progress::Silent};
@@ -70,7 +72,8 @@
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each
 //! channel's [`ChannelSelection`], all in the caller's row order); [`IterativeCleaner`] →
 //! [`Pass`] (its [`Cleaned`] carries the same);
-//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`],
+//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`]
+//! ([`JudgeScales`]),
 //! [`mean_step_length`]; [`OptionsError`].
 
 mod clean;
@@ -93,7 +96,8 @@ pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};
 pub use label::LabelReason;
 pub use metrics::{
-    DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
+    DimensionOutcome, JudgeScales, Outcome, PairRule, correction_outcome, mean_step_length,
+    opposing_pairs,
 };
 pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
 pub use score::RowScores;

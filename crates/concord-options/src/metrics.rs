@@ -1,13 +1,37 @@
-//! How well a correction resolved the conflicts: the opposing-pair metric behind the thesis'
-//! Table 4.4, made precise.
+//! How well a correction resolved the conflicts, judged by what a policy trained on the
+//! output would learn: the opposing-pair metric behind the thesis' Table 4.4, made precise,
+//! plus the failures that metric cannot see (actions nobody demonstrated, rows rewritten to
+//! standing still).
 //!
 //! Two rows of *different* trajectories form an opposing pair in action dimension `k` when
 //! their min-max normalised states are within `radius` (inclusive) and their raw actions in
 //! `k` have opposite signs, both with magnitude at least `min_magnitude`. When action `k` is
 //! the velocity of a state coordinate (declared in [`PairRule::velocity`]), only
 //! *converging* pairs count: each row's action points towards the other row, so an agent
-//! between them stalls. A diverging pair is a consistent split (the left part goes left, the
-//! right part goes right) and does not count.
+//! between them stalls. A *diverging* pair is a consistent split (the left part goes left,
+//! the right part goes right) and does not count; [`Outcome::diverging_left`] reports how
+//! many the correction leaves across such a cut.
+//!
+//! A rewritten row is judged against the original data on the data's own scales
+//! ([`JudgeScales`], nothing from declared action ranges):
+//! - **near** a state means within [`JudgeScales::near`] on normalised states: three mean
+//!   step lengths of the demonstrations ([`mean_step_length`]), and never less than the
+//!   pair radius;
+//! - a value is **within tolerance** of a demonstrated one when it differs by at most
+//!   [`JudgeScales::tolerance`] in its dimension: a quarter of that dimension's standard
+//!   deviation over the dataset, or the median change between consecutive steps of one
+//!   demonstration when that is larger (noisy demonstrators);
+//! - a row is **invented** when its rewritten joint action is, in some dimension, outside
+//!   the tolerance of *every* action demonstrated near its state (its own original
+//!   included): a per-dimension recombination or an average of two options;
+//! - a row is **stalled** when its original action moves (norm at least
+//!   [`JudgeScales::still_below`]) and its rewritten one does not; the norm is over the
+//!   declared velocity dimensions, or over every action dimension if none is declared, and
+//!   the bar is a quarter of the data's median action norm.
+//!
+//! A correction succeeds when no counted pair is left, no row is invented, stalled rows are
+//! at most 2% of the conflict set and values changed outside the conflict set at most 25%
+//! of it.
 
 use concord_cluster::KdTree;
 use concord_data::{Dataset, Matrix, Normaliser};
@@ -78,10 +102,62 @@ pub struct DimensionOutcome {
     pub conflict_set: usize,
     /// Counted pairs left in the corrected data.
     pub remaining: usize,
+    /// Diverging pairs (a velocity dimension's consistent split) in the corrected data: the
+    /// cuts the correction leaves between options. Reported, not judged.
+    pub diverging_left: usize,
     /// Values changed in this dimension.
     pub changed: usize,
     /// Values changed in this dimension at rows outside `O_k`.
     pub overcorrected: usize,
+}
+
+/// The data's own scales behind the invented and stalled counts (module docs).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JudgeScales {
+    /// Two states are near when their normalised distance is at most this.
+    pub near: f64,
+    /// Per action dimension, how far a rewritten value may be from a demonstrated one.
+    pub tolerance: Vec<f64>,
+    /// An action whose movement norm is below this barely moves.
+    pub still_below: f64,
+}
+
+impl JudgeScales {
+    /// The scales of `original` (the uncorrected data) under `rule`.
+    pub fn of(original: &Dataset, rule: &PairRule) -> Result<Self, OptionsError> {
+        rule.check(original)?;
+        let actions = original.actions();
+        let steps = consecutive_rows(original);
+        let spread = &original.summary()[original.state_dim()..];
+        let tolerance = spread
+            .iter()
+            .enumerate()
+            .map(|(k, column)| {
+                let changes: Vec<f64> = steps
+                    .iter()
+                    .map(|&(a, b)| (actions.get(a, k) - actions.get(b, k)).abs())
+                    .collect();
+                (0.25 * column.std).max(median(changes))
+            })
+            .collect();
+        let norms = (0..original.len())
+            .map(|i| movement(rule, actions.row(i)))
+            .collect();
+        Ok(Self {
+            near: rule.radius.max(3.0 * mean_step_length(original)?),
+            tolerance,
+            still_below: 0.25 * median(norms),
+        })
+    }
+
+    /// Whether `value` is within tolerance of `demonstrated` in every dimension.
+    fn matches(&self, value: &[f64], demonstrated: &[f64]) -> bool {
+        value
+            .iter()
+            .zip(demonstrated)
+            .zip(&self.tolerance)
+            .all(|((v, d), t)| (v - d).abs() <= *t)
+    }
 }
 
 /// The metrics over every dimension, and the verdict.
@@ -93,10 +169,34 @@ pub struct Outcome {
     pub conflict_set: usize,
     /// Remaining pairs, summed.
     pub remaining: usize,
+    /// Diverging pairs left across a cut, summed (reported, not judged).
+    pub diverging_left: usize,
     /// Overcorrected values, summed.
     pub overcorrected: usize,
-    /// No remaining pair in any dimension and `overcorrected <= 0.25 * |O|`.
+    /// Rows whose rewritten joint action no demonstrator took near their state.
+    pub invented: usize,
+    /// Rows whose moving action was rewritten to one that barely moves.
+    pub stalled: usize,
+    /// The invented rows, ascending.
+    pub invented_rows: Vec<usize>,
+    /// The stalled rows, ascending.
+    pub stalled_rows: Vec<usize>,
+    /// The scales `invented` and `stalled` were judged on.
+    pub scales: JudgeScales,
+    /// No remaining pair, no invented row, `stalled <= 0.02 * |O|` and
+    /// `overcorrected <= 0.25 * |O|`.
     pub success: bool,
+}
+
+/// How an opposite-sign pair of a velocity dimension moves.
+#[derive(Clone, Copy, PartialEq)]
+enum Motion {
+    /// Counted by the rule: converging, or any opposite pair of a non-velocity dimension.
+    Counted,
+    /// Each row moves away from the other.
+    Diverging,
+    /// Neither (rows level in the velocity's state coordinate).
+    Level,
 }
 
 /// The counted pairs `(i, j)`, `i < j`, of action dimension `k`, with states normalised by
@@ -110,15 +210,17 @@ pub fn opposing_pairs(
     rule.check(data)?;
     let states = normaliser.apply(data.states())?;
     let tree = KdTree::new(&states)?;
-    pairs_in(data, &states, &tree, rule, k)
+    pairs_in(data, &states, &tree, rule, k, Motion::Counted)
 }
 
+/// The opposite-sign pairs of dimension `k` that move as `motion`.
 fn pairs_in(
     data: &Dataset,
     states: &Matrix,
     tree: &KdTree,
     rule: &PairRule,
     k: usize,
+    motion: Motion,
 ) -> Result<Vec<(usize, usize)>, OptionsError> {
     let a = |i: usize| data.actions().get(i, k);
     let strong = |v: f64| v.abs() >= rule.min_magnitude;
@@ -136,14 +238,20 @@ fn pairs_in(
             {
                 continue;
             }
-            let counts = match rule.velocity[k] {
-                None => true,
+            let moves = match rule.velocity[k] {
+                None => Motion::Counted,
                 Some(c) => {
                     let towards = states.get(j, c) - states.get(i, c);
-                    towards * a(i) > 0.0 && -towards * a(j) > 0.0
+                    if towards * a(i) > 0.0 && -towards * a(j) > 0.0 {
+                        Motion::Counted
+                    } else if towards * a(i) < 0.0 && -towards * a(j) < 0.0 {
+                        Motion::Diverging
+                    } else {
+                        Motion::Level
+                    }
                 }
             };
-            if counts {
+            if moves == motion {
                 pairs.push((i, j));
             }
         }
@@ -152,18 +260,22 @@ fn pairs_in(
     Ok(pairs)
 }
 
-/// Compares a correction with its original: the conflict set, the pairs left, the values
-/// changed outside the conflict set, and `success`. Both datasets must have the same rows in
-/// the same order (as [`option_classes`](crate::option_classes) returns them).
+/// Compares a correction with its original: the conflict set, the pairs left (counted and
+/// diverging), the values changed outside the conflict set, the invented and stalled rows,
+/// and `success`. Both datasets must have the same rows in the same order (as
+/// [`option_classes`](crate::option_classes) returns them).
 pub fn correction_outcome(
     original: &Dataset,
     corrected: &Dataset,
     rule: &PairRule,
 ) -> Result<Outcome, OptionsError> {
     rule.check(original)?;
-    if original.len() != corrected.len() || original.states() != corrected.states() {
+    if original.len() != corrected.len()
+        || original.states() != corrected.states()
+        || original.action_dim() != corrected.action_dim()
+    {
         return Err(OptionsError::Config(
-            "the corrected dataset must have the original's rows and states".into(),
+            "the corrected dataset must have the original's rows, states and action columns".into(),
         ));
     }
     let normaliser = Normaliser::fit(original.states())?;
@@ -171,7 +283,7 @@ pub fn correction_outcome(
     let tree = KdTree::new(&states)?;
     let mut dimensions = Vec::with_capacity(original.action_dim());
     for k in 0..original.action_dim() {
-        let before = pairs_in(original, &states, &tree, rule, k)?;
+        let before = pairs_in(original, &states, &tree, rule, k, Motion::Counted)?;
         let mut in_set = vec![false; original.len()];
         for &(i, j) in &before {
             in_set[i] = true;
@@ -184,20 +296,52 @@ pub fn correction_outcome(
             name: original.action_names()[k].clone(),
             pairs_before: before.len(),
             conflict_set: in_set.iter().filter(|&&b| b).count(),
-            remaining: pairs_in(corrected, &states, &tree, rule, k)?.len(),
+            remaining: pairs_in(corrected, &states, &tree, rule, k, Motion::Counted)?.len(),
+            diverging_left: pairs_in(corrected, &states, &tree, rule, k, Motion::Diverging)?.len(),
             overcorrected: changed.iter().filter(|&&i| !in_set[i]).count(),
             changed: changed.len(),
         });
     }
-    let conflict_set = dimensions.iter().map(|d| d.conflict_set).sum();
+    let scales = JudgeScales::of(original, rule)?;
+    let rewritten: Vec<usize> = (0..original.len())
+        .filter(|&i| original.actions().row(i) != corrected.actions().row(i))
+        .collect();
+    let mut invented_rows = Vec::new();
+    for &i in &rewritten {
+        let value = corrected.actions().row(i);
+        let demonstrated = tree.within(states.row(i), scales.near)?;
+        if !demonstrated
+            .iter()
+            .any(|n| scales.matches(value, original.actions().row(n.row)))
+        {
+            invented_rows.push(i);
+        }
+    }
+    let stalled_rows: Vec<usize> = rewritten
+        .into_iter()
+        .filter(|&i| {
+            movement(rule, original.actions().row(i)) >= scales.still_below
+                && movement(rule, corrected.actions().row(i)) < scales.still_below
+        })
+        .collect();
+    let conflict_set: usize = dimensions.iter().map(|d| d.conflict_set).sum();
     let remaining = dimensions.iter().map(|d| d.remaining).sum();
     let overcorrected: usize = dimensions.iter().map(|d| d.overcorrected).sum();
     Ok(Outcome {
-        success: remaining == 0 && overcorrected as f64 <= 0.25 * conflict_set as f64,
+        success: remaining == 0
+            && invented_rows.is_empty()
+            && stalled_rows.len() as f64 <= 0.02 * conflict_set as f64
+            && overcorrected as f64 <= 0.25 * conflict_set as f64,
+        diverging_left: dimensions.iter().map(|d| d.diverging_left).sum(),
         dimensions,
         conflict_set,
         remaining,
         overcorrected,
+        invented: invented_rows.len(),
+        stalled: stalled_rows.len(),
+        invented_rows,
+        stalled_rows,
+        scales,
     })
 }
 
@@ -206,26 +350,67 @@ pub fn correction_outcome(
 /// two rows.
 pub fn mean_step_length(data: &Dataset) -> Result<f64, OptionsError> {
     let states = Normaliser::fit(data.states())?.apply(data.states())?;
-    let (mut sum, mut n) = (0.0, 0usize);
+    let steps = consecutive_rows(data);
+    let sum: f64 = steps
+        .iter()
+        .map(|&(a, b)| {
+            let d2: f64 = states
+                .row(a)
+                .iter()
+                .zip(states.row(b))
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum();
+            d2.sqrt()
+        })
+        .sum();
+    Ok(if steps.is_empty() {
+        0.0
+    } else {
+        sum / steps.len() as f64
+    })
+}
+
+/// Every pair of consecutive rows of one trajectory, in step order.
+fn consecutive_rows(data: &Dataset) -> Vec<(usize, usize)> {
+    let mut pairs = Vec::new();
     for (_, mut rows) in data.trajectory_rows() {
         rows.sort_by_key(|&r| data.step()[r]);
-        for w in rows.windows(2) {
-            let d2: f64 = states
-                .row(w[0])
-                .iter()
-                .zip(states.row(w[1]))
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum();
-            sum += d2.sqrt();
-            n += 1;
-        }
+        pairs.extend(rows.windows(2).map(|w| (w[0], w[1])));
     }
-    Ok(if n == 0 { 0.0 } else { sum / n as f64 })
+    pairs
+}
+
+/// The Euclidean norm of an action over the rule's velocity dimensions, or over every
+/// dimension when none is declared.
+fn movement(rule: &PairRule, action: &[f64]) -> f64 {
+    let any_velocity = rule.velocity.iter().any(Option::is_some);
+    action
+        .iter()
+        .zip(&rule.velocity)
+        .filter(|(_, v)| !any_velocity || v.is_some())
+        .map(|(a, _)| a * a)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The median (mean of the middle two for an even count); `0` for none.
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn data(states: &[[f64; 1]], actions: &[[f64; 1]], traj: Vec<u32>) -> Dataset {
         Dataset::builder(
@@ -285,6 +470,154 @@ mod tests {
         assert_eq!((o.remaining, o.overcorrected, o.success), (0, 1, false));
         let o = correction_outcome(&d, &d, &rule).unwrap();
         assert_eq!((o.remaining, o.success), (1, false));
+    }
+
+    /// Obstacle2D in miniature: two trajectories side by side (x = 0 and 0.1) go forward
+    /// `(0, 1)`, then sidestep towards each other, `(1, 0)` and `(-1, 0)`; a third far away
+    /// (x = 10) only goes forward.
+    fn sidesteps() -> Dataset {
+        let mut states = Vec::new();
+        let mut actions = Vec::new();
+        let mut traj = Vec::new();
+        for (t, side) in [(0u32, 1.0), (1, -1.0), (2, 0.0)] {
+            let x = [0.0, 0.1, 10.0][t as usize];
+            for s in 0..10 {
+                states.push([x, f64::from(s)]);
+                actions.push(if s < 6 { [0.0, 1.0] } else { [side, 0.0] });
+                traj.push(t);
+            }
+        }
+        Dataset::builder(
+            Matrix::from_rows(&states).unwrap(),
+            Matrix::from_rows(&actions).unwrap(),
+        )
+        .trajectory(traj)
+        .build()
+        .unwrap()
+    }
+
+    fn rewrite(d: &Dataset, rows: &[usize], action: [f64; 2]) -> Dataset {
+        let mut a = d.actions().clone();
+        for &r in rows {
+            a.set(r, 0, action[0]);
+            a.set(r, 1, action[1]);
+        }
+        d.with_actions(a).unwrap()
+    }
+
+    #[test]
+    fn standing_still_is_invented_and_stalled_and_the_other_option_is_not() {
+        let d = sidesteps();
+        let rule = PairRule::new(0.2, vec![Some(0), Some(1)]);
+        // The averaging failure: forward rows take the sidesteps' `a_y = 0`.
+        let o = correction_outcome(&d, &rewrite(&d, &[4, 5], [0.0, 0.0]), &rule).unwrap();
+        assert_eq!(
+            (o.invented_rows.clone(), o.stalled_rows.clone()),
+            (vec![4, 5], vec![4, 5])
+        );
+        assert!(!o.success);
+        // A per-dimension recombination `(1, 1)`: invented, not stalled.
+        let o = correction_outcome(&d, &rewrite(&d, &[3], [1.0, 1.0]), &rule).unwrap();
+        assert_eq!((o.invented, o.stalled), (1, 0));
+        // The first trajectory's sidesteps relabelled to the second's option.
+        let o = correction_outcome(&d, &rewrite(&d, &[6, 7, 8, 9], [-1.0, 0.0]), &rule).unwrap();
+        assert_eq!(
+            (o.conflict_set, o.invented, o.stalled, o.remaining),
+            (8, 0, 0, 0)
+        );
+        assert!(o.success);
+    }
+
+    #[test]
+    fn diverging_pairs_are_reported_not_judged() {
+        // Rows 0 and 1 move apart across x = 0.5: a consistent split.
+        let d = data(
+            &[[0.45], [0.55], [0.0], [1.0]],
+            &[[-1.0], [1.0], [1.0], [-1.0]],
+            vec![0, 1, 2, 3],
+        );
+        let o = correction_outcome(&d, &d, &PairRule::new(0.2, vec![Some(0)])).unwrap();
+        assert_eq!((o.remaining, o.diverging_left, o.success), (0, 1, true));
+    }
+
+    #[test]
+    fn scales_come_from_the_data() {
+        let d = sidesteps();
+        let rule = PairRule::new(0.01, vec![Some(0), Some(1)]);
+        let s = JudgeScales::of(&d, &rule).unwrap();
+        // Steps of 1/9 on y's normalised range (x moves nothing).
+        assert!((s.near - 3.0 / 9.0).abs() < 1e-9, "{s:?}");
+        assert_eq!(s.still_below, 0.25);
+        let std_x = (8.0f64 / 30.0).sqrt();
+        assert!((s.tolerance[0] - 0.25 * std_x).abs() < 1e-12);
+    }
+
+    fn moving_data() -> impl Strategy<Value = (Dataset, Vec<usize>)> {
+        (8usize..40).prop_flat_map(|m| {
+            (
+                prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), m),
+                prop::collection::vec((-1.0f64..1.0, 0.5f64..1.0), m),
+                prop::collection::vec(0u32..4, m),
+                prop::collection::vec(0usize..m, 1..m),
+            )
+                .prop_map(|(states, actions, traj, rows)| {
+                    let s: Vec<[f64; 2]> = states.iter().map(|&(a, b)| [a, b]).collect();
+                    let a: Vec<[f64; 2]> = actions.iter().map(|&(a, b)| [a, b]).collect();
+                    let d = Dataset::builder(
+                        Matrix::from_rows(&s).unwrap(),
+                        Matrix::from_rows(&a).unwrap(),
+                    )
+                    .trajectory(traj)
+                    .build()
+                    .unwrap();
+                    (d, rows)
+                })
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn copying_a_nearby_demonstrated_action_is_never_invented((d, rows) in moving_data()) {
+            let rule = PairRule::new(0.1, vec![None, None]);
+            let scales = JudgeScales::of(&d, &rule).unwrap();
+            let states = Normaliser::fit(d.states()).unwrap().apply(d.states()).unwrap();
+            let tree = KdTree::new(&states).unwrap();
+            let mut a = d.actions().clone();
+            for &r in &rows {
+                // The farthest row still near r: its action is demonstrated near r.
+                let near = tree.within(states.row(r), scales.near).unwrap();
+                let far = near.iter().max_by(|x, y| x.distance.total_cmp(&y.distance)).unwrap().row;
+                for k in 0..2 {
+                    a.set(r, k, d.actions().get(far, k));
+                }
+            }
+            let o = correction_outcome(&d, &d.with_actions(a).unwrap(), &rule).unwrap();
+            prop_assert_eq!(o.invented, 0);
+        }
+
+        #[test]
+        fn an_action_off_the_data_is_invented_and_standing_still_stalls((d, rows) in moving_data()) {
+            let rule = PairRule::new(0.1, vec![Some(0), Some(1)]);
+            let mut rows = rows;
+            rows.sort_unstable();
+            rows.dedup();
+            let off = rewrite(&d, &rows, [3.0, 3.0]);
+            let o = correction_outcome(&d, &off, &rule).unwrap();
+            prop_assert_eq!(&o.invented_rows, &rows);
+            prop_assert!(!o.success);
+            // Every action moves at least 0.5, above a quarter of any median norm <= 1.42.
+            let still = rewrite(&d, &rows, [0.0, 0.0]);
+            let o = correction_outcome(&d, &still, &rule).unwrap();
+            prop_assert_eq!(&o.stalled_rows, &rows);
+            prop_assert_eq!(&o.invented_rows, &rows);
+        }
+
+        #[test]
+        fn no_change_is_judged_clean((d, _) in moving_data()) {
+            let o = correction_outcome(&d, &d, &PairRule::new(0.1, vec![Some(0), None])).unwrap();
+            prop_assert_eq!((o.invented, o.stalled, o.overcorrected), (0, 0, 0));
+            prop_assert_eq!(o.success, o.remaining == 0);
+        }
     }
 
     #[test]

@@ -18,7 +18,7 @@ use serde_json::json;
 
 use super::oc_figures::{
     self, GRID, Operation, action_panel, benchmark_data, commitment, conflict_rows, contrast,
-    prediction_panel, resolved_check, round, score_scale, state_panel,
+    honest_check, prediction_panel, resolved_check, round, score_scale, state_panel,
 };
 use super::{Check, Options, Reproduced};
 
@@ -101,6 +101,10 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
         resolved_check(
             "(g) in the first action dimension the conflicts between +1 and -1 are replaced: opposing a_x pairs before -> after",
             lateral,
+        ),
+        honest_check(
+            "(g) the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &run.outcome,
         ),
         Check::new(
             "(h) the second action dimension is left without opposing conflicts: opposing a_y pairs after",

@@ -12,7 +12,7 @@ use concord_plot::Figure;
 use serde_json::json;
 
 use super::oc_figures::{
-    self, Operation, changed_rows, commitment, conflict_rows, contrast, obstacle_ue,
+    self, Operation, changed_rows, commitment, conflict_rows, contrast, honest_check, obstacle_ue,
     resolved_check, round,
 };
 use super::{Check, Options, Reproduced};
@@ -52,6 +52,10 @@ pub(super) fn operation_checks(
                 "(e) the option classes resolve every conflict: opposing pairs of {name} before -> after"
             ),
             dim,
+        ),
+        honest_check(
+            "(e) the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &run.outcome,
         ),
         Check::new(
             format!("(e) no row outside the option classes changes its {name}"),

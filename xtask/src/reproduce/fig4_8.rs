@@ -15,7 +15,7 @@ use serde_json::json;
 
 use super::oc_figures::{
     self, GRID, action_panel, benchmark_data, changed_rows, clone_policy, commitment,
-    conflict_rows, obstacle, outcome_json, prediction_panel, resolved_check, round,
+    conflict_rows, honest_check, obstacle, outcome_json, prediction_panel, resolved_check, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -95,6 +95,10 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         resolved_check(
             "after all demonstrations the corrections are consistent: opposing pairs of a_x in the aggregate, before -> after the last pass",
             dim,
+        ),
+        honest_check(
+            "the last pass' corrected rows are actions demonstrated near them: invented and stalled rows",
+            &outcome,
         ),
         Check::new(
             "the last pass changes values only where the conflicts are: a_x values changed outside O against |O|",

@@ -15,7 +15,7 @@ use serde_json::json;
 
 use super::fig4_6::operation_checks;
 use super::oc_figures::{
-    self, Operation, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
+    self, Operation, honest_check, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
 };
 use super::{Check, Options, Reproduced};
 
@@ -110,6 +110,10 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             mean_outcome.dimensions[K].remaining,
             "= 0",
             mean_outcome.dimensions[K].remaining == 0,
+        ),
+        honest_check(
+            "with the mean the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &mean_outcome,
         ),
     ]);
     Ok(Reproduced {

@@ -206,6 +206,8 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let centre_dominant = focus[0] > focus[1] && focus[0] > focus[2];
     let every_mode_conflicts = before.iter().all(|&p| p > 0);
     let final_pairs: usize = after[1].iter().sum();
+    let outcome = concord_options::correction_outcome(&mm.data, &passes[1].data, &rule)
+        .map_err(|e| e.to_string())?;
     let names = mode_names();
     let checks = vec![
         Check::new(
@@ -231,6 +233,10 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             json!(after[1]),
             "= 0 in every mode",
             final_pairs == 0,
+        ),
+        oc_figures::honest_check(
+            "(e) after pass 2 the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &outcome,
         ),
     ];
     let panels = vec![

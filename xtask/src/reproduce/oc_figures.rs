@@ -341,11 +341,15 @@ pub fn outcome_json(o: &Outcome) -> Value {
         "conflict_set": o.conflict_set,
         "remaining": o.remaining,
         "overcorrected": o.overcorrected,
+        "invented": o.invented,
+        "stalled": o.stalled,
+        "diverging_left": o.diverging_left,
         "dimensions": o.dimensions.iter().map(|d| json!({
             "name": d.name,
             "pairs_before": d.pairs_before,
             "conflict_set": d.conflict_set,
             "remaining": d.remaining,
+            "diverging_left": d.diverging_left,
             "changed": d.changed,
             "overcorrected": d.overcorrected,
         })).collect::<Vec<_>>(),
@@ -447,6 +451,17 @@ where
 {
     let mixed = demonstrator(env, DemonstratorConfig::default()).map_err(|e| e.to_string())?;
     generate_dataset(env, &mixed, BENCHMARK_TRAJECTORIES, 1).map_err(|e| e.to_string())
+}
+
+/// The claim that no rewritten row is one a policy must not learn (the judge of
+/// `correction_outcome`): no invented action, stalled rows at most 2% of the conflict set.
+pub fn honest_check(claim: impl Into<String>, o: &Outcome) -> Check {
+    Check::new(
+        claim,
+        json!({ "invented": o.invented, "stalled": o.stalled, "conflict_set": o.conflict_set }),
+        "invented = 0, stalled <= 2% of |O|",
+        o.invented == 0 && o.stalled as f64 <= 0.02 * o.conflict_set as f64,
+    )
 }
 
 /// The claim that the correction resolved every conflict of one dimension: counted pairs

@@ -41,6 +41,8 @@ struct Verdict {
     conflict_set: usize,
     remaining: usize,
     overcorrected: usize,
+    invented: usize,
+    stalled: usize,
 }
 
 impl From<Outcome> for Verdict {
@@ -50,6 +52,8 @@ impl From<Outcome> for Verdict {
             conflict_set: o.conflict_set,
             remaining: o.remaining,
             overcorrected: o.overcorrected,
+            invented: o.invented,
+            stalled: o.stalled,
         }
     }
 }
@@ -115,14 +119,18 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
                 iterative: iterative(data, &config, &rule)?,
             };
             eprintln!(
-                "  set {dataset_seed} seed {detector_seed}: single {} (|O| {}, left {}, over {}), iterative {} (left {}, over {})",
+                "  set {dataset_seed} seed {detector_seed}: single {} (|O| {}, left {}, over {}, invented {}, stalled {}), iterative {} (left {}, over {}, invented {}, stalled {})",
                 run.single.success,
                 run.single.conflict_set,
                 run.single.remaining,
                 run.single.overcorrected,
+                run.single.invented,
+                run.single.stalled,
                 run.iterative.success,
                 run.iterative.remaining,
-                run.iterative.overcorrected
+                run.iterative.overcorrected,
+                run.iterative.invented,
+                run.iterative.stalled
             );
             runs.push(run);
         }
