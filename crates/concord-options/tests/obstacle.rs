@@ -29,8 +29,12 @@ fn successes(config: impl Fn(u64) -> OptionClassConfig) -> (usize, Vec<String>) 
         );
         ok += usize::from(outcome.success);
         log.push(format!(
-            "seed {seed}: |O| {} remaining {} overcorrected {}",
-            outcome.conflict_set, outcome.remaining, outcome.overcorrected
+            "seed {seed}: |O| {} remaining {} overcorrected {} invented {} stalled {}",
+            outcome.conflict_set,
+            outcome.remaining,
+            outcome.overcorrected,
+            outcome.invented,
+            outcome.stalled
         ));
     }
     (ok, log)
