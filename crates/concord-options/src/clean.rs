@@ -103,6 +103,7 @@ pub(crate) fn clean_with(
         channels: Vec::new(),
         classes: Vec::new(),
         changes: Vec::new(),
+        stretches: Vec::new(),
     };
     let channels: Vec<Vec<usize>> = match config.coupling {
         Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
@@ -510,6 +511,8 @@ impl Channel<'_> {
             rejected: verdict.rejected.clone(),
             reason: verdict.reason.clone(),
             scores: ScoreStats::of(rows.iter().map(|&r| self.scores[r])),
+            options: Vec::new(),
+            winner: None,
         }
     }
 }

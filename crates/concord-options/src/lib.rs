@@ -95,5 +95,8 @@ pub use label::LabelReason;
 pub use metrics::{
     DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
 };
-pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
+pub use report::{
+    BehaviourOption, Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass,
+    ScoreStats, Stretch,
+};
 pub use score::RowScores;

@@ -25,6 +25,9 @@ pub struct CorrectionReport {
     pub classes: Vec<OptionClass>,
     /// Every changed value.
     pub changes: Vec<Change>,
+    /// The relabelled stretches of trajectories, ordered by class, trajectory and first step
+    /// (joint resolution only; empty under the thesis' per-dimension rule).
+    pub stretches: Vec<Stretch>,
 }
 
 /// How one channel went.
@@ -78,6 +81,51 @@ pub struct OptionClass {
     pub reason: LabelReason,
     /// The normalised scores of the cluster's rows.
     pub scores: ScoreStats,
+    /// The behaviours demonstrated in the class (joint resolution; empty under the thesis'
+    /// rule), numbered from 0: [`Stretch::from_option`] and [`Stretch::to_option`] index it.
+    pub options: Vec<BehaviourOption>,
+    /// The option every stretch of the class now follows (joint resolution).
+    pub winner: Option<usize>,
+}
+
+/// One behaviour demonstrated inside an option class: the trajectories whose stretch in the
+/// class moves the same way (a mode of the joint action, grouped per trajectory).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BehaviourOption {
+    /// Its number in [`OptionClass::options`].
+    pub id: usize,
+    /// The trajectories whose stretch in the class shows it, ascending.
+    pub trajectories: Vec<u32>,
+    /// Class rows of those stretches.
+    pub rows: usize,
+    /// The mean joint action of those rows, in the actions' units.
+    pub mean_action: Vec<f64>,
+    /// The vote behind the winner: trajectories in and around the class that move this way.
+    pub support: usize,
+}
+
+/// One contiguous stretch of a trajectory inside an option class, and the option it was
+/// relabelled from and to. Steps are the dataset's step numbers; `first_step..=last_step`
+/// covers every row of the stretch, with no gap.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stretch {
+    /// The option class ([`OptionClass::id`]).
+    pub class: usize,
+    /// The trajectory.
+    pub trajectory: u32,
+    /// The stretch's first step.
+    pub first_step: u32,
+    /// The stretch's last step.
+    pub last_step: u32,
+    /// Positions in the dataset of its rows, in step order.
+    pub rows: Vec<usize>,
+    /// The option the trajectory showed here ([`OptionClass::options`]).
+    pub from_option: usize,
+    /// The class' winning option, which the stretch now follows.
+    pub to_option: usize,
+    /// Rows of the stretch whose action was rewritten (the others already did what the
+    /// winner does, within the data's noise).
+    pub rewritten: usize,
 }
 
 /// A histogram bin: `[low, high)` (the last bin is closed); for a discrete dimension one
@@ -233,6 +281,8 @@ mod tests {
                 mean: 1.0,
                 max: 1.0,
             },
+            options: Vec::new(),
+            winner: None,
         }
     }
 
@@ -250,6 +300,7 @@ mod tests {
                 class(2, &["a_x"], vec![4]),
             ],
             changes: Vec::new(),
+            stretches: Vec::new(),
         };
         assert_eq!(
             report.class_of("a_x"),
