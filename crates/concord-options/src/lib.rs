@@ -73,7 +73,9 @@
 //! channel's [`ChannelSelection`], all in the caller's row order); [`IterativeCleaner`] →
 //! [`Pass`] (its [`Cleaned`] carries the same);
 //! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`]
-//! ([`JudgeScales`]),
+//! ([`JudgeScales`]), [`dropping_outcome`], [`episode_conflicts`] → [`EpisodeConflict`];
+//! the strategies: [`resolve`] ([`Strategy`]) → [`Resolved`] ([`Split`]),
+//! [`lerobot_episode_indices`];
 //! [`mean_step_length`]; [`OptionsError`].
 
 mod clean;
@@ -84,6 +86,7 @@ mod label;
 mod metrics;
 mod report;
 mod score;
+mod strategy;
 
 pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
@@ -96,11 +99,12 @@ pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};
 pub use label::LabelReason;
 pub use metrics::{
-    DimensionOutcome, JudgeScales, Outcome, PairRule, correction_outcome, mean_step_length,
-    opposing_pairs,
+    DimensionOutcome, EpisodeConflict, JudgeScales, Outcome, PairRule, correction_outcome,
+    dropping_outcome, episode_conflicts, mean_step_length, opposing_pairs,
 };
 pub use report::{
     BehaviourOption, Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass,
     ScoreStats, Stretch,
 };
 pub use score::RowScores;
+pub use strategy::{Resolved, Split, Strategy, lerobot_episode_indices, resolve};

@@ -33,6 +33,8 @@
 //! at most 2% of the conflict set and values changed outside the conflict set at most 25%
 //! of it.
 
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+
 use concord_cluster::KdTree;
 use concord_data::{Dataset, Matrix, Normaliser};
 use serde::Serialize;
@@ -171,7 +173,7 @@ pub struct Outcome {
     pub remaining: usize,
     /// Diverging pairs left across a cut, summed (reported, not judged).
     pub diverging_left: usize,
-    /// Overcorrected values, summed.
+    /// Overcorrected values, summed (for a drop: dropped rows outside every conflict set).
     pub overcorrected: usize,
     /// Rows whose rewritten joint action no demonstrator took near their state.
     pub invented: usize,
@@ -278,30 +280,15 @@ pub fn correction_outcome(
             "the corrected dataset must have the original's rows, states and action columns".into(),
         ));
     }
-    let normaliser = Normaliser::fit(original.states())?;
-    let states = normaliser.apply(original.states())?;
-    let tree = KdTree::new(&states)?;
-    let mut dimensions = Vec::with_capacity(original.action_dim());
-    for k in 0..original.action_dim() {
-        let before = pairs_in(original, &states, &tree, rule, k, Motion::Counted)?;
-        let mut in_set = vec![false; original.len()];
-        for &(i, j) in &before {
-            in_set[i] = true;
-            in_set[j] = true;
-        }
-        let changed: Vec<usize> = (0..original.len())
-            .filter(|&i| original.actions().get(i, k) != corrected.actions().get(i, k))
-            .collect();
-        dimensions.push(DimensionOutcome {
-            name: original.action_names()[k].clone(),
-            pairs_before: before.len(),
-            conflict_set: in_set.iter().filter(|&&b| b).count(),
-            remaining: pairs_in(corrected, &states, &tree, rule, k, Motion::Counted)?.len(),
-            diverging_left: pairs_in(corrected, &states, &tree, rule, k, Motion::Diverging)?.len(),
-            overcorrected: changed.iter().filter(|&&i| !in_set[i]).count(),
-            changed: changed.len(),
-        });
-    }
+    let judged = Judged::new(original, rule)?;
+    let dimensions = judged.dimensions(
+        |k| {
+            (0..original.len())
+                .filter(|&i| original.actions().get(i, k) != corrected.actions().get(i, k))
+                .collect()
+        },
+        |k, motion| Ok(judged.pairs(corrected, k, motion)?.len()),
+    )?;
     let scales = JudgeScales::of(original, rule)?;
     let rewritten: Vec<usize> = (0..original.len())
         .filter(|&i| original.actions().row(i) != corrected.actions().row(i))
@@ -309,7 +296,7 @@ pub fn correction_outcome(
     let mut invented_rows = Vec::new();
     for &i in &rewritten {
         let value = corrected.actions().row(i);
-        let demonstrated = tree.within(states.row(i), scales.near)?;
+        let demonstrated = judged.tree.within(judged.states.row(i), scales.near)?;
         if !demonstrated
             .iter()
             .any(|n| scales.matches(value, original.actions().row(n.row)))
@@ -324,10 +311,134 @@ pub fn correction_outcome(
                 && movement(rule, corrected.actions().row(i)) < scales.still_below
         })
         .collect();
+    let overcorrected = dimensions.iter().map(|d| d.overcorrected).sum();
+    Ok(verdict(
+        dimensions,
+        overcorrected,
+        invented_rows,
+        stalled_rows,
+        scales,
+    ))
+}
+
+/// Judges a drop: the rows at `dropped` (positions in `original`) are removed and nothing is
+/// rewritten. Pairs left are the original's pairs of two kept rows. A dropped row removes
+/// every dimension at once, so per dimension `changed` counts the dropped rows, and
+/// `overcorrected` (per dimension and in total, counted once) those outside the conflict
+/// set of every dimension. No row can be invented or stalled.
+pub fn dropping_outcome(
+    original: &Dataset,
+    dropped: &[usize],
+    rule: &PairRule,
+) -> Result<Outcome, OptionsError> {
+    rule.check(original)?;
+    if let Some(&r) = dropped.iter().find(|&&r| r >= original.len()) {
+        return Err(OptionsError::Config(format!(
+            "dropped row {r} out of range for {} rows",
+            original.len()
+        )));
+    }
+    let mut gone = vec![false; original.len()];
+    for &r in dropped {
+        gone[r] = true;
+    }
+    let judged = Judged::new(original, rule)?;
+    let mut in_any = vec![false; original.len()];
+    for k in 0..original.action_dim() {
+        for (i, j) in judged.pairs(original, k, Motion::Counted)? {
+            in_any[i] = true;
+            in_any[j] = true;
+        }
+    }
+    let outside = (0..original.len())
+        .filter(|&r| gone[r] && !in_any[r])
+        .count();
+    let mut dimensions = judged.dimensions(
+        |_| (0..original.len()).filter(|&r| gone[r]).collect(),
+        |k, motion| {
+            let pairs = judged.pairs(original, k, motion)?;
+            Ok(pairs.iter().filter(|&&(i, j)| !gone[i] && !gone[j]).count())
+        },
+    )?;
+    for d in &mut dimensions {
+        d.overcorrected = outside;
+    }
+    let scales = JudgeScales::of(original, rule)?;
+    Ok(verdict(dimensions, outside, Vec::new(), Vec::new(), scales))
+}
+
+/// The original's normalised states and their kd-tree, which every count is measured on.
+struct Judged<'a> {
+    original: &'a Dataset,
+    rule: &'a PairRule,
+    states: Matrix,
+    tree: KdTree,
+}
+
+impl<'a> Judged<'a> {
+    fn new(original: &'a Dataset, rule: &'a PairRule) -> Result<Self, OptionsError> {
+        let states = Normaliser::fit(original.states())?.apply(original.states())?;
+        let tree = KdTree::new(&states)?;
+        Ok(Self {
+            original,
+            rule,
+            states,
+            tree,
+        })
+    }
+
+    /// The pairs of `data` (the original's rows, maybe other actions) in dimension `k`.
+    fn pairs(
+        &self,
+        data: &Dataset,
+        k: usize,
+        motion: Motion,
+    ) -> Result<Vec<(usize, usize)>, OptionsError> {
+        pairs_in(data, &self.states, &self.tree, self.rule, k, motion)
+    }
+
+    /// Per dimension: the original's pairs and conflict set, the rows `changed(k)` and the
+    /// pairs `left(k, motion)` after the correction.
+    fn dimensions(
+        &self,
+        changed: impl Fn(usize) -> Vec<usize>,
+        left: impl Fn(usize, Motion) -> Result<usize, OptionsError>,
+    ) -> Result<Vec<DimensionOutcome>, OptionsError> {
+        let original = self.original;
+        (0..original.action_dim())
+            .map(|k| {
+                let before = self.pairs(original, k, Motion::Counted)?;
+                let mut in_set = vec![false; original.len()];
+                for &(i, j) in &before {
+                    in_set[i] = true;
+                    in_set[j] = true;
+                }
+                let changed = changed(k);
+                Ok(DimensionOutcome {
+                    name: original.action_names()[k].clone(),
+                    pairs_before: before.len(),
+                    conflict_set: in_set.iter().filter(|&&b| b).count(),
+                    remaining: left(k, Motion::Counted)?,
+                    diverging_left: left(k, Motion::Diverging)?,
+                    overcorrected: changed.iter().filter(|&&i| !in_set[i]).count(),
+                    changed: changed.len(),
+                })
+            })
+            .collect()
+    }
+}
+
+/// Sums the dimensions and applies the success rule.
+fn verdict(
+    dimensions: Vec<DimensionOutcome>,
+    overcorrected: usize,
+    invented_rows: Vec<usize>,
+    stalled_rows: Vec<usize>,
+    scales: JudgeScales,
+) -> Outcome {
     let conflict_set: usize = dimensions.iter().map(|d| d.conflict_set).sum();
     let remaining = dimensions.iter().map(|d| d.remaining).sum();
-    let overcorrected: usize = dimensions.iter().map(|d| d.overcorrected).sum();
-    Ok(Outcome {
+    Outcome {
         success: remaining == 0
             && invented_rows.is_empty()
             && stalled_rows.len() as f64 <= 0.02 * conflict_set as f64
@@ -342,7 +453,86 @@ pub fn correction_outcome(
         invented_rows,
         stalled_rows,
         scales,
-    })
+    }
+}
+
+/// Two episodes (trajectories) that conflict: rows of one and rows of the other form
+/// counted opposing pairs ([`opposing_pairs`]) in some action dimension.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EpisodeConflict {
+    /// The lower trajectory id.
+    pub episode: u32,
+    /// The higher trajectory id.
+    pub other: u32,
+    /// Counted pairs between them, summed over the action dimensions.
+    pub pairs: usize,
+    /// Rows of `episode` in such a pair.
+    pub rows: usize,
+    /// Rows of `other` in such a pair.
+    pub other_rows: usize,
+    /// How strongly: the share of the two episodes' rows in such a pair, in `(0, 1]`.
+    pub share: f64,
+    /// The action columns they conflict in.
+    pub dimensions: Vec<String>,
+}
+
+/// Which episodes conflict with which, and how strongly, in `data` under `rule`: one entry
+/// per pair of trajectories with at least one counted opposing pair, the most pairs first
+/// (ties by ids).
+pub fn episode_conflicts(
+    data: &Dataset,
+    rule: &PairRule,
+) -> Result<Vec<EpisodeConflict>, OptionsError> {
+    rule.check(data)?;
+    let judged = Judged::new(data, rule)?;
+    let lengths: HashMap<u32, usize> = data
+        .trajectory_rows()
+        .into_iter()
+        .map(|(t, rows)| (t, rows.len()))
+        .collect();
+    // Per ordered pair of episodes: pair count, the rows of each side, the dimensions.
+    type Tally = (usize, BTreeSet<usize>, BTreeSet<usize>, BTreeSet<usize>);
+    let mut tally: BTreeMap<(u32, u32), Tally> = BTreeMap::new();
+    for k in 0..data.action_dim() {
+        for (i, j) in judged.pairs(data, k, Motion::Counted)? {
+            let (ti, tj) = (data.trajectory()[i], data.trajectory()[j]);
+            let (key, lo, hi) = if ti < tj {
+                ((ti, tj), i, j)
+            } else {
+                ((tj, ti), j, i)
+            };
+            let entry = tally.entry(key).or_default();
+            entry.0 += 1;
+            entry.1.insert(lo);
+            entry.2.insert(hi);
+            entry.3.insert(k);
+        }
+    }
+    let mut conflicts: Vec<EpisodeConflict> = tally
+        .into_iter()
+        .map(
+            |((episode, other), (pairs, rows, other_rows, dims))| EpisodeConflict {
+                episode,
+                other,
+                pairs,
+                share: (rows.len() + other_rows.len()) as f64
+                    / (lengths[&episode] + lengths[&other]) as f64,
+                rows: rows.len(),
+                other_rows: other_rows.len(),
+                dimensions: dims
+                    .into_iter()
+                    .map(|k| data.action_names()[k].clone())
+                    .collect(),
+            },
+        )
+        .collect();
+    conflicts.sort_by(|a, b| {
+        b.pairs
+            .cmp(&a.pairs)
+            .then(a.episode.cmp(&b.episode))
+            .then(a.other.cmp(&b.other))
+    });
+    Ok(conflicts)
 }
 
 /// The mean distance between consecutive steps of a trajectory, on min-max normalised
@@ -618,6 +808,28 @@ mod tests {
             prop_assert_eq!((o.invented, o.stalled, o.overcorrected), (0, 0, 0));
             prop_assert_eq!(o.success, o.remaining == 0);
         }
+    }
+
+    #[test]
+    fn episodes_that_meet_head_on_are_listed_with_their_strength() {
+        let d = sidesteps();
+        let rule = PairRule::new(0.2, vec![Some(0), Some(1)]);
+        let table = episode_conflicts(&d, &rule).unwrap();
+        assert_eq!(table.len(), 1, "{table:?}");
+        let c = &table[0];
+        assert_eq!((c.episode, c.other, c.rows, c.other_rows), (0, 1, 4, 4));
+        assert_eq!(c.share, 0.4);
+        assert_eq!(c.dimensions, vec!["action_0".to_string()]);
+        // Dropping one side's sidesteps leaves no pair and changes nothing outside O.
+        let o = dropping_outcome(&d, &[6, 7, 8, 9], &rule).unwrap();
+        assert_eq!((o.remaining, o.overcorrected, o.invented), (0, 0, 0));
+        assert!(o.success);
+        // Dropping the far trajectory resolves nothing and only removes rows outside O.
+        let o = dropping_outcome(&d, &[20, 21], &rule).unwrap();
+        assert!(
+            o.remaining > 0 && o.overcorrected == 2 && !o.success,
+            "{o:?}"
+        );
     }
 
     #[test]
