@@ -3,8 +3,16 @@
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
 //! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
-//! input unless `--force`.
+//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`, plus `resolve` and
+//! `episode_conflicts` as below). Refuses to overwrite the input unless `--force`.
+//!
+//! `--resolve` chooses what happens to the losing side of each conflict (the library's
+//! `Strategy`): `relabel` (default) rewrites it to the winning option; `drop-segments`
+//! removes the losing stretches' rows (a stretch in the middle of a trajectory splits it, the
+//! part after the gap getting a new trajectory id); `drop-episodes` removes every episode with
+//! a losing stretch and prints the list as LeRobot's `lerobot-edit-dataset --operation.type
+//! delete_episodes --operation.episode_indices "[...]"` takes it. The changes CSV always lists
+//! the relabel's changes; under a drop, OUT holds the kept rows only.
 //!
 //! # `concord clean --json`
 //!
@@ -17,7 +25,9 @@
 //! | `classes` | integer | option classes found |
 //! | `changed_per_dimension` | array of `[name, count]` | values changed per action column |
 //! | `metric_radius` | number | radius of the opposing-pair metric on normalised states |
-//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `overcorrected`, `success` |
+//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `diverging_left`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `diverging_left`, `overcorrected`, `invented`, `stalled`, `invented_rows`, `stalled_rows`, `scales` (`near`, `tolerance`, `still_below`), `success` (the library's `correction_outcome`, or `dropping_outcome` under a drop) |
+//! | `resolve` | object | `strategy`, `rows_kept`, `dropped_rows`, `dropped_episodes` (trajectory ids), `lerobot_episode_indices` (e.g. `"[3, 8]"`), `splits` (`trajectory`, `new_trajectory`, `first_step`) |
+//! | `episode_conflicts` | array | per pair of conflicting episodes of the input: `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions` (the library's `episode_conflicts`) |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
 use std::collections::HashMap;
@@ -28,9 +38,10 @@ use clap::{Args, ValueEnum};
 use concord_data::io::{ensure_not_input, write_with};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
-    CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Replacement, Threshold, correction_outcome, mean_step_length,
-    option_classes,
+    CorrectionReport, Detector, EpisodeConflict, IterativeCleaner, LabelSelector,
+    OptionClassConfig, OptionsError, Outcome, PairRule, Replacement, Split, Strategy, Threshold,
+    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
+    mean_step_length, option_classes, resolve,
 };
 use serde::Serialize;
 
@@ -58,6 +69,17 @@ pub enum ReplacementArg {
     Split,
     /// One label for the whole class (the thesis' rule).
     Single,
+}
+
+/// What happens to the losing side of a conflict, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolveArg {
+    /// Rewrite it to the winning option.
+    Relabel,
+    /// Remove its stretches' rows (trajectories truncated or split).
+    DropSegments,
+    /// Remove its whole episodes.
+    DropEpisodes,
 }
 
 /// The label selector, by command-line name.
@@ -96,6 +118,9 @@ pub struct CleanArgs {
     /// actions: a split class's cut is a band where the rounded action is 0.
     #[arg(long, value_enum, default_value = "split")]
     replacement: ReplacementArg,
+    /// What happens to the losing side of each conflict.
+    #[arg(long, value_enum, default_value = "relabel")]
+    resolve: ResolveArg,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -134,6 +159,18 @@ struct Summary<'a> {
     metric_radius: f64,
     before_after: &'a Outcome,
     passes: Vec<f64>,
+    resolve: ResolveSummary<'a>,
+    episode_conflicts: &'a [EpisodeConflict],
+}
+
+#[derive(Serialize)]
+struct ResolveSummary<'a> {
+    strategy: Strategy,
+    rows_kept: usize,
+    dropped_rows: usize,
+    dropped_episodes: &'a [u32],
+    lerobot_episode_indices: String,
+    splits: &'a [Split],
 }
 
 /// Runs the command.
@@ -155,13 +192,31 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
             Vec::new(),
         )
     };
-    let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
+    let strategy = match args.resolve {
+        ResolveArg::Relabel => Strategy::Relabel,
+        ResolveArg::DropSegments => Strategy::DropSegments,
+        ResolveArg::DropEpisodes => Strategy::DropEpisodes,
+    };
+    let resolved = resolve(&data, &cleaned, strategy).map_err(options_error)?;
+    let outcome = match strategy {
+        Strategy::Relabel => correction_outcome(&data, &cleaned.data, &rule),
+        _ => dropping_outcome(&data, &resolved.dropped_rows, &rule),
+    }
+    .map_err(options_error)?;
+    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
+    let resolve_summary = ResolveSummary {
+        strategy,
+        rows_kept: resolved.data.len(),
+        dropped_rows: resolved.dropped_rows.len(),
+        dropped_episodes: &resolved.dropped_episodes,
+        lerobot_episode_indices: lerobot_episode_indices(&resolved.dropped_episodes),
+        splits: &resolved.splits,
+    };
+    let report_json = report_with(&cleaned.report, &resolve_summary, &episodes)?;
 
-    concord_data::io::write(&args.output, &cleaned.data)?;
+    concord_data::io::write(&args.output, &resolved.data)?;
     write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
-    write_with(&report_path, |out| {
-        out.write_all(cleaned.report.to_json().as_bytes())
-    })?;
+    write_with(&report_path, |out| out.write_all(report_json.as_bytes()))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -174,6 +229,8 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         metric_radius: rule.radius,
         before_after: &outcome,
         passes,
+        resolve: resolve_summary,
+        episode_conflicts: &episodes,
     };
     print_report(args.json, &summary, print_text)
 }
@@ -307,6 +364,27 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
     Ok(PairRule::new(radius, velocity))
 }
 
+/// The library's report JSON with the strategy's result and the episode table added.
+fn report_with(
+    report: &CorrectionReport,
+    resolve: &ResolveSummary<'_>,
+    episodes: &[EpisodeConflict],
+) -> Result<String, CliError> {
+    let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
+    let mut value: serde_json::Value = serde_json::from_str(&report.to_json()).map_err(failed)?;
+    if let Some(object) = value.as_object_mut() {
+        object.insert(
+            "resolve".into(),
+            serde_json::to_value(resolve).map_err(failed)?,
+        );
+        object.insert(
+            "episode_conflicts".into(),
+            serde_json::to_value(episodes).map_err(failed)?,
+        );
+    }
+    serde_json::to_string_pretty(&value).map_err(failed)
+}
+
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
     data.action_names()
         .iter()
@@ -347,6 +425,19 @@ fn print_text(s: &Summary<'_>) {
             d.name, d.pairs_before, d.remaining, d.conflict_set, d.overcorrected
         );
     }
+    let o = s.before_after;
+    println!(
+        "rewritten rows: {} invented (no demonstrator did that near the state), {} stalled; {}",
+        o.invented,
+        o.stalled,
+        if o.success {
+            "resolved"
+        } else {
+            "NOT resolved"
+        }
+    );
+    print_resolve(&s.resolve);
+    print_episode_conflicts(s.episode_conflicts);
     if !s.passes.is_empty() {
         let total: f64 = s.passes.iter().sum();
         println!(
@@ -357,4 +448,51 @@ fn print_text(s: &Summary<'_>) {
         );
     }
     println!("wrote {}, {}, {}", s.output, s.changes_csv, s.report_json);
+}
+
+fn print_resolve(r: &ResolveSummary<'_>) {
+    match r.strategy {
+        Strategy::Relabel => {}
+        Strategy::DropSegments => println!(
+            "drop-segments: {} rows dropped, {} kept, {} trajectories split",
+            r.dropped_rows,
+            r.rows_kept,
+            r.splits.len()
+        ),
+        Strategy::DropEpisodes => {
+            println!(
+                "drop-episodes: {} episodes ({} rows) dropped, {} rows kept; in LeRobot:",
+                r.dropped_episodes.len(),
+                r.dropped_rows,
+                r.rows_kept
+            );
+            println!(
+                "  lerobot-edit-dataset --repo-id REPO_ID --operation.type delete_episodes --operation.episode_indices \"{}\"",
+                r.lerobot_episode_indices
+            );
+        }
+    }
+}
+
+/// The most conflicting pairs of episodes (all of them are in the JSON).
+fn print_episode_conflicts(table: &[EpisodeConflict]) {
+    const SHOWN: usize = 10;
+    if table.is_empty() {
+        println!("no two episodes conflict");
+        return;
+    }
+    println!("episodes in conflict (opposing pairs; share of the two episodes' rows):");
+    for c in table.iter().take(SHOWN) {
+        println!(
+            "  {:>6} vs {:<6} {:>6} pairs  {:>5.1}%  {}",
+            c.episode,
+            c.other,
+            c.pairs,
+            100.0 * c.share,
+            c.dimensions.join(",")
+        );
+    }
+    if table.len() > SHOWN {
+        println!("  ... and {} more pairs of episodes", table.len() - SHOWN);
+    }
 }

@@ -1,13 +1,21 @@
-//! `concord demo`: the whole pipeline on built-in data, end to end.
+//! `concord demo`: the whole pipeline on built-in data, end to end, and what each way of
+//! resolving the conflicts does to the policy a user would train.
 //!
-//! Obstacle2D, 20 demonstrations that pass the obstacle on a side drawn per trajectory
-//! (seed 1): the conflict report, the Option Class correction, behavioural cloning on the
-//! dirty and on the cleaned data, and 25 evaluation rollouts of each agent. Writes into
-//! `--out` (default `concord-demo/`): `demos.csv`, `cleaned.csv`, `cleaned.changes.csv`,
-//! `cleaned.report.json`, `conflict.json` and `summary.json` (the before/after table), and
-//! three SVG plots: `demonstrations.svg` (state space coloured by the lateral action, dirty
-//! and cleaned), `conflict.svg` (conflict value per point and action dimension) and
-//! `rollouts.svg` (the two agents' evaluation rollouts around the obstacle).
+//! Obstacle2D in the thesis' discrete variant (every action rounded to `{-1, 0, 1}`, the
+//! cloned agent's too), 20 demonstrations that pass the obstacle on a side drawn per
+//! trajectory (seed 1): the conflict report, which episodes conflict with which, the Option
+//! Class pass with its defaults, the three strategies (`relabel`, `drop-segments`,
+//! `drop-episodes`), behavioural cloning on the raw data and on each result, and 25
+//! evaluation rollouts of every agent from the same starts (evaluation seed 1000). Nothing
+//! it prints is chosen: every number is measured on this run, whichever way it comes out.
+//!
+//! Writes into `--out` (default `concord-demo/`): `demos.csv`, `cleaned.csv` (relabelled),
+//! `drop-segments.csv`, `drop-episodes.csv`, `cleaned.changes.csv`, `cleaned.report.json`,
+//! `conflict.json`, `summary.json` (the table, the judge's verdicts, the episode conflicts),
+//! and three SVG plots: `demonstrations.svg` (state space coloured by the lateral action:
+//! raw, relabelled with the changed rows marked, and each drop with its dropped rows marked),
+//! `conflict.svg` (conflict value per point and action dimension) and `rollouts.svg` (every
+//! agent's evaluation rollouts around the obstacle).
 
 use std::path::PathBuf;
 
@@ -16,10 +24,13 @@ use concord_conflict::{ConflictConfig, ConflictReport, conflict_report};
 use concord_data::Dataset;
 use concord_data::io::write_with;
 use concord_envs::{
-    BcConfig, DemonstratorConfig, Env, Evaluation, Obstacle2D, Obstacle2DConfig, Outcome,
-    behavioural_cloning, conflict_rule, evaluate, generate_dataset,
+    ActionKind, BcConfig, DemonstratorConfig, Env, Evaluation, Obstacle2D, Obstacle2DConfig,
+    Outcome, behavioural_cloning, conflict_rule, evaluate, generate_dataset,
 };
-use concord_options::{OptionClassConfig, correction_outcome, option_classes};
+use concord_options::{
+    EpisodeConflict, OptionClassConfig, Outcome as Judged, Strategy, correction_outcome,
+    dropping_outcome, episode_conflicts, option_classes, resolve,
+};
 use concord_plot::{Axis, Colour, Figure, Layer, Panel, Scale};
 use serde_json::json;
 
@@ -28,9 +39,12 @@ use crate::{CliError, progress};
 
 /// Seed of the demonstrations, the detector and the agents.
 const SEED: u64 = 1;
-/// Seed of the evaluation rollouts (the same start states for both agents).
+/// Seed of the evaluation rollouts (the same start states for every agent).
 const EVALUATION_SEED: u64 = 1000;
 const ROLLOUTS: usize = 25;
+const DEMONSTRATIONS: usize = 20;
+/// Pairs of conflicting episodes printed (all are in `summary.json`).
+const EPISODE_PAIRS_SHOWN: usize = 5;
 
 /// Arguments of `concord demo`.
 #[derive(Args, Debug)]
@@ -44,18 +58,34 @@ fn failed(e: impl std::fmt::Display) -> CliError {
     CliError::Output(e.to_string())
 }
 
+/// One training set: the raw demonstrations or a strategy's output, the judge's verdict on
+/// it, and the agent cloned from it.
+struct Variant {
+    name: &'static str,
+    file: &'static str,
+    data: Dataset,
+    /// Rows of the raw data the strategy changed (relabel) or dropped.
+    marked: Vec<usize>,
+    judged: Option<Judged>,
+    evaluation: Evaluation,
+}
+
 /// Runs the command.
 pub fn run(args: &DemoArgs, quiet: bool) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| failed(format!("{}: {e}", args.out.display())))?;
     let bar = progress::for_terminal(quiet);
-    let env = Obstacle2D::new(Obstacle2DConfig::default()).map_err(failed)?;
+    let env = Obstacle2D::new(Obstacle2DConfig {
+        action_kind: ActionKind::Discrete,
+        ..Obstacle2DConfig::default()
+    })
+    .map_err(failed)?;
     let demonstrator = env
         .demonstrator(DemonstratorConfig::default())
         .map_err(failed)?;
-    let demos = generate_dataset(&env, &demonstrator, 20, SEED).map_err(failed)?;
+    let demos = generate_dataset(&env, &demonstrator, DEMONSTRATIONS, SEED).map_err(failed)?;
     println!(
-        "Obstacle2D: {} demonstrations, {} rows; each passes the obstacle on a side drawn at random.",
+        "Obstacle2D, actions rounded to {{-1, 0, 1}}: {} demonstrations, {} rows; each passes the obstacle on a side drawn at random.",
         demos.trajectory_ids().len(),
         demos.len()
     );
@@ -70,89 +100,176 @@ pub fn run(args: &DemoArgs, quiet: bool) -> Result<(), CliError> {
             d.matrix_mean,
             d.max()
         );
-        if let Some(p) = d.top_pairs.first() {
-            println!(
-                "       most conflicting: row {} (trajectory {}) vs row {} (trajectory {}), {:.3}",
-                p.original_i, p.trajectory_i, p.original_j, p.trajectory_j, p.conflict
-            );
-        }
     }
+    let rule = conflict_rule(env.spec(), &demos).map_err(failed)?;
+    let episodes = episode_conflicts(&demos, &rule).map_err(failed)?;
+    print_episode_conflicts(&episodes);
 
     let config = OptionClassConfig {
         seed: SEED,
         ..OptionClassConfig::default()
     };
     let cleaned = option_classes(&demos, &config, bar.as_ref()).map_err(failed)?;
-    let rule = conflict_rule(env.spec(), &demos).map_err(failed)?;
-    let outcome = correction_outcome(&demos, &cleaned.data, &rule).map_err(failed)?;
     println!(
-        "\nOption Classes: {} class(es), {} values changed; opposing pairs {} -> {} ({} changes outside the conflict set of {} rows).",
+        "\nOption Classes (defaults): {} class(es), {} values changed.",
         cleaned.report.classes.len(),
         cleaned.report.changes.len(),
-        outcome
-            .dimensions
-            .iter()
-            .map(|d| d.pairs_before)
-            .sum::<usize>(),
-        outcome.remaining,
-        outcome.overcorrected,
-        outcome.conflict_set
     );
 
     let bc = BcConfig::default();
-    let dirty_agent = behavioural_cloning(&demos, &bc, SEED).map_err(failed)?;
-    let clean_agent = behavioural_cloning(&cleaned.data, &bc, SEED).map_err(failed)?;
-    let dirty = evaluate(&dirty_agent, &env, ROLLOUTS, EVALUATION_SEED).map_err(failed)?;
-    let clean = evaluate(&clean_agent, &env, ROLLOUTS, EVALUATION_SEED).map_err(failed)?;
-    println!("\nBehavioural cloning, {ROLLOUTS} rollouts each:");
-    println!(
-        "  {:<14} {:>9} {:>10} {:>8} {:>11}",
-        "trained on", "successes", "collisions", "timeouts", "mean reward"
-    );
-    for (name, e) in [("dirty data", &dirty), ("cleaned data", &clean)] {
-        println!(
-            "  {:<14} {:>6}/{:<2} {:>10} {:>8} {:>11.1}",
-            name, e.successes, e.rollouts, e.collisions, e.timeouts, e.mean_reward
-        );
+    let train = |name, file, data: Dataset, marked, judged| -> Result<Variant, CliError> {
+        let agent = behavioural_cloning(&data, &bc, SEED).map_err(failed)?;
+        let evaluation = evaluate(&agent, &env, ROLLOUTS, EVALUATION_SEED).map_err(failed)?;
+        Ok(Variant {
+            name,
+            file,
+            data,
+            marked,
+            judged,
+            evaluation,
+        })
+    };
+    let mut changed: Vec<usize> = cleaned.report.changes.iter().map(|c| c.row).collect();
+    changed.dedup();
+    let relabelled = correction_outcome(&demos, &cleaned.data, &rule).map_err(failed)?;
+    let mut variants = vec![
+        train("raw", "demos.csv", demos.clone(), Vec::new(), None)?,
+        train(
+            "relabel",
+            "cleaned.csv",
+            cleaned.data.clone(),
+            changed,
+            Some(relabelled),
+        )?,
+    ];
+    for (name, file, strategy) in [
+        ("drop-segments", "drop-segments.csv", Strategy::DropSegments),
+        ("drop-episodes", "drop-episodes.csv", Strategy::DropEpisodes),
+    ] {
+        let resolved = resolve(&demos, &cleaned, strategy).map_err(failed)?;
+        let judged = dropping_outcome(&demos, &resolved.dropped_rows, &rule).map_err(failed)?;
+        variants.push(train(
+            name,
+            file,
+            resolved.data,
+            resolved.dropped_rows,
+            Some(judged),
+        )?);
     }
+    print_table(&variants);
 
     let out = |name: &str| args.out.join(name);
-    concord_data::io::write(out("demos.csv"), &demos)?;
-    concord_data::io::write(out("cleaned.csv"), &cleaned.data)?;
+    for v in &variants {
+        concord_data::io::write(out(v.file), &v.data)?;
+    }
     write_with(&out("cleaned.changes.csv"), |w| {
         cleaned.report.write_changes_csv(w)
     })?;
     write_json(&out("cleaned.report.json"), &cleaned.report)?;
     write_json(&out("conflict.json"), &conflicts)?;
     let summary = json!({
-        "environment": "Obstacle2D",
+        "environment": "Obstacle2D, discrete actions (rounded to {-1, 0, 1})",
+        "demonstrations": DEMONSTRATIONS,
         "seed": SEED,
         "evaluation_seed": EVALUATION_SEED,
         "rows": demos.len(),
         "option_classes": cleaned.report.classes.len(),
         "changes": cleaned.report.changes.len(),
-        "conflict_metric": outcome,
-        "dirty": evaluation_json(&dirty),
-        "cleaned": evaluation_json(&clean),
+        "conflict_metric": variants[1].judged,
+        "dirty": evaluation_json(&variants[0].evaluation),
+        "cleaned": evaluation_json(&variants[1].evaluation),
+        "strategies": variants.iter().map(|v| json!({
+            "name": v.name,
+            "file": v.file,
+            "rows": v.data.len(),
+            "episodes": v.data.trajectory_ids().len(),
+            "marked_rows": v.marked.len(),
+            "judge": v.judged,
+            "evaluation": evaluation_json(&v.evaluation),
+        })).collect::<Vec<_>>(),
+        "episode_conflicts": episodes,
     });
     write_json(&out("summary.json"), &summary)?;
     let figures = [
-        demonstrations_figure(&env, &demos, &cleaned.data),
+        demonstrations_figure(&env, &demos, &variants),
         conflict_figure(&env, &demos, &conflicts),
-        rollouts_figure(&env, demos.state_names(), &dirty, &clean),
+        rollouts_figure(&env, demos.state_names(), &variants),
     ];
-    let mut svgs = Vec::new();
+    let mut files: Vec<String> = variants.iter().map(|v| v.file.to_string()).collect();
+    files.extend(
+        [
+            "cleaned.changes.csv",
+            "cleaned.report.json",
+            "conflict.json",
+            "summary.json",
+        ]
+        .map(String::from),
+    );
     for figure in &figures {
         let svg = format!("{}.svg", figure.name);
         write_svg(&out(&svg), figure)?;
-        svgs.push(svg);
+        files.push(svg);
+    }
+    println!("\nwrote {} in {}", files.join(", "), args.out.display());
+    Ok(())
+}
+
+fn print_episode_conflicts(table: &[EpisodeConflict]) {
+    println!(
+        "\nEpisodes in conflict: {} pairs of episodes meet head-on (opposing actions at nearby states); the strongest:",
+        table.len()
+    );
+    for c in table.iter().take(EPISODE_PAIRS_SHOWN) {
+        println!(
+            "  episode {:>2} vs {:>2}: {:>4} opposing pairs, {:>4.1}% of their rows ({})",
+            c.episode,
+            c.other,
+            c.pairs,
+            100.0 * c.share,
+            c.dimensions.join(", ")
+        );
+    }
+}
+
+fn print_table(variants: &[Variant]) {
+    println!(
+        "\nBehavioural cloning (default budget, outputs rounded by the world), {ROLLOUTS} rollouts from the same starts:"
+    );
+    println!(
+        "  {:<14} {:>5} {:>8} {:>9} {:>10} {:>8} {:>11} {:>11} {:>8} {:>7}",
+        "trained on",
+        "rows",
+        "episodes",
+        "successes",
+        "collisions",
+        "timeouts",
+        "mean reward",
+        "pairs left",
+        "invented",
+        "stalled"
+    );
+    for v in variants {
+        let e = &v.evaluation;
+        let judge =
+            |f: fn(&Judged) -> usize| v.judged.as_ref().map_or("-".into(), |j| f(j).to_string());
+        println!(
+            "  {:<14} {:>5} {:>8} {:>6}/{:<2} {:>10} {:>8} {:>11.1} {:>11} {:>8} {:>7}",
+            v.name,
+            v.data.len(),
+            v.data.trajectory_ids().len(),
+            e.successes,
+            e.rollouts,
+            e.collisions,
+            e.timeouts,
+            e.mean_reward,
+            judge(|j| j.remaining),
+            judge(|j| j.invented),
+            judge(|j| j.stalled),
+        );
     }
     println!(
-        "\nwrote demos.csv, cleaned.csv, cleaned.changes.csv, cleaned.report.json, conflict.json, summary.json, {} in {}",
-        svgs.join(", "),
-        args.out.display()
+        "  (pairs left: converging opposing pairs of the raw data still present; invented: rewritten rows no demonstrator did near their state; stalled: moving rows rewritten to standing still)"
     );
-    Ok(())
 }
 
 fn evaluation_json(e: &Evaluation) -> serde_json::Value {
@@ -212,40 +329,57 @@ fn shaded_panel(
     panel
 }
 
-/// The lateral action (the first action column) over the states, before and after cleaning:
-/// the dirty data pass the obstacle both ways, the cleaned data one way.
-fn demonstrations_figure(env: &Obstacle2D, dirty: &Dataset, cleaned: &Dataset) -> Figure {
+/// The lateral action (the first action column) over the states: the raw data, then each
+/// strategy's output with the rows it changed or dropped marked.
+fn demonstrations_figure(env: &Obstacle2D, raw: &Dataset, variants: &[Variant]) -> Figure {
     let lateral = |d: &Dataset| -> Vec<f64> { d.actions().column(0).collect() };
-    let reach = lateral(dirty)
-        .into_iter()
-        .chain(lateral(cleaned))
+    let reach = variants
+        .iter()
+        .flat_map(|v| lateral(&v.data))
         .fold(0.0_f64, |m, a| m.max(a.abs()));
     let reach = if reach > 0.0 { reach } else { 1.0 };
-    let name = dirty.action_names().first().map_or("a_x", String::as_str);
+    let name = raw.action_names().first().map_or("a_x", String::as_str);
     let scale = Scale {
         label: format!("lateral action {name}"),
         range: Some((-reach, reach)),
     };
+    let panels = variants
+        .iter()
+        .zip('a'..)
+        .map(|(v, letter)| {
+            let title = if v.judged.is_none() {
+                format!("({letter}) raw demonstrations")
+            } else {
+                format!("({letter}) {}", v.name)
+            };
+            let mut panel = shaded_panel(env, title, &v.data, lateral(&v.data), scale.clone());
+            if !v.marked.is_empty() {
+                let verb = if v.name == "relabel" {
+                    "changed"
+                } else {
+                    "dropped"
+                };
+                panel.layers.push(Layer::Points {
+                    label: format!("{verb} rows ({})", v.marked.len()),
+                    x: v.marked.iter().map(|&r| raw.states().get(r, 0)).collect(),
+                    y: v.marked.iter().map(|&r| raw.states().get(r, 1)).collect(),
+                    colour: if v.name == "relabel" {
+                        Colour::Black
+                    } else {
+                        Colour::Grey
+                    },
+                });
+            }
+            panel
+        })
+        .collect();
     Figure {
         name: "demonstrations".into(),
-        title: "Obstacle2D demonstrations coloured by lateral action".into(),
+        title:
+            "Obstacle2D demonstrations coloured by lateral action, before and after each strategy"
+                .into(),
         columns: 2,
-        panels: vec![
-            shaded_panel(
-                env,
-                "(a) dirty demonstrations".into(),
-                dirty,
-                lateral(dirty),
-                scale.clone(),
-            ),
-            shaded_panel(
-                env,
-                "(b) after Option Classes".into(),
-                cleaned,
-                lateral(cleaned),
-                scale,
-            ),
-        ],
+        panels,
     }
 }
 
@@ -272,13 +406,8 @@ fn conflict_figure(env: &Obstacle2D, demos: &Dataset, report: &ConflictReport) -
 }
 
 /// Each agent's evaluation rollouts, coloured by outcome.
-fn rollouts_figure(
-    env: &Obstacle2D,
-    names: &[String],
-    dirty: &Evaluation,
-    clean: &Evaluation,
-) -> Figure {
-    let panel = |title: &str, e: &Evaluation| {
+fn rollouts_figure(env: &Obstacle2D, names: &[String], variants: &[Variant]) -> Figure {
+    let panel = |title: String, e: &Evaluation| {
         let (x, y) = arena_axes(env, names);
         let mut layers = vec![obstacle_layer(env)];
         for (outcome, name, colour) in [
@@ -315,14 +444,19 @@ fn rollouts_figure(
     };
     Figure {
         name: "rollouts".into(),
-        title: format!(
-            "Behavioural cloning, {} evaluation rollouts per agent",
-            dirty.rollouts
-        ),
+        title: format!("Behavioural cloning, {ROLLOUTS} evaluation rollouts per agent"),
         columns: 2,
-        panels: vec![
-            panel("(a) trained on dirty data", dirty),
-            panel("(b) trained on cleaned data", clean),
-        ],
+        panels: variants
+            .iter()
+            .zip('a'..)
+            .map(|(v, letter)| {
+                let data = if v.judged.is_none() {
+                    "raw data".to_string()
+                } else {
+                    format!("{} data", v.name)
+                };
+                panel(format!("({letter}) trained on {data}"), &v.evaluation)
+            })
+            .collect(),
     }
 }

@@ -1,5 +1,5 @@
-//! `concord demo`: the cleaned agent beats the dirty one, and every file it names exists,
-//! its plots included.
+//! `concord demo`: the cleaned agent beats the dirty one, every strategy is in the table,
+//! and every file it names exists, its plots included (with the changed rows marked).
 
 use serde_json::Value;
 
@@ -13,7 +13,15 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
     let (code, stdout, stderr) = run(&["demo".as_ref(), "--out".as_ref(), out.as_os_str()]);
     assert_eq!(code, Some(0), "{stderr}");
     assert!(
-        stdout.contains("dirty data") && stdout.contains("cleaned data"),
+        [
+            "raw",
+            "relabel",
+            "drop-segments",
+            "drop-episodes",
+            "episode"
+        ]
+        .iter()
+        .all(|name| stdout.contains(name)),
         "{stdout}"
     );
     let wrote = stdout
@@ -34,7 +42,9 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
         (
             "demonstrations.svg",
             &[
-                "(a) dirty demonstrations",
+                "(a) raw demonstrations",
+                "(b) relabel",
+                "changed rows (",
                 "state x",
                 "state y",
                 "lateral action a_x",
@@ -46,7 +56,7 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
         ),
         (
             "rollouts.svg",
-            &["(b) trained on cleaned data", "success ("][..],
+            &["(b) trained on relabel data", "success ("][..],
         ),
     ] {
         assert!(
@@ -78,4 +88,8 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
     );
     assert!(reward(clean) > reward(dirty), "{summary}");
     assert_eq!(summary["conflict_metric"]["remaining"], 0, "{summary}");
+    assert_eq!(summary["conflict_metric"]["invented"], 0, "{summary}");
+    let strategies = summary["strategies"].as_array().expect("strategies");
+    assert_eq!(strategies.len(), 4, "{summary}");
+    assert!(summary["episode_conflicts"].is_array(), "{summary}");
 }
