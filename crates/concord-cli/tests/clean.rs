@@ -176,3 +176,60 @@ fn single_replacement_writes_one_label_per_class_where_split_writes_two() {
         "single: {single:?}"
     );
 }
+
+#[test]
+fn drops_remove_exactly_the_reported_rows_and_episodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = fixture("obstacle2d_demos.csv");
+    let original = read(Path::new(&input), &ReadOptions::default()).unwrap();
+    let run_with = |strategy: &str| {
+        let out = dir.path().join(format!("{strategy}.csv"));
+        let (code, stdout, stderr) = clean(&input, &out, &["--resolve", strategy, "--json"]);
+        assert_eq!(code, Some(0), "{stderr}");
+        let summary: Value = serde_json::from_str(&stdout).unwrap();
+        let kept = read(&out, &ReadOptions::default()).unwrap();
+        (summary, kept)
+    };
+    let (summary, kept) = run_with("drop-segments");
+    let r = &summary["resolve"];
+    assert_eq!(r["strategy"], "drop-segments", "{summary}");
+    let dropped = r["dropped_rows"].as_u64().unwrap() as usize;
+    assert!(dropped > 0, "{summary}");
+    assert_eq!(kept.len() + dropped, original.len());
+    // Kept rows keep their actions: nothing is rewritten under a drop.
+    assert_eq!(summary["before_after"]["invented"], 0);
+
+    let (summary, kept) = run_with("drop-episodes");
+    let r = &summary["resolve"];
+    let episodes: Vec<u64> = r["dropped_episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e.as_u64().unwrap())
+        .collect();
+    assert!(!episodes.is_empty(), "{summary}");
+    let listed: Vec<String> = episodes.iter().map(u64::to_string).collect();
+    assert_eq!(
+        r["lerobot_episode_indices"],
+        format!("[{}]", listed.join(", "))
+    );
+    assert!(
+        kept.trajectory()
+            .iter()
+            .all(|t| !episodes.contains(&u64::from(*t)))
+    );
+    let removed = original
+        .trajectory()
+        .iter()
+        .filter(|t| episodes.contains(&u64::from(**t)))
+        .count();
+    assert_eq!(kept.len() + removed, original.len());
+    // The episode table lists who conflicts with whom, strongest first.
+    let table = summary["episode_conflicts"].as_array().unwrap();
+    assert!(!table.is_empty());
+    assert!(
+        table
+            .windows(2)
+            .all(|w| w[0]["pairs"].as_u64() >= w[1]["pairs"].as_u64())
+    );
+}
