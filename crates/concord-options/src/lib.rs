@@ -64,7 +64,8 @@
 //! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.20 s with the
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
-//! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
+//! Main items: [`OptionClassConfig`] (with [`OptionClassConfig::thesis`], the thesis' step as
+//! written; [`Detector`], [`Threshold`], [`LabelSelector`],
 //! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data, its
 //! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s, the per-row [`RowScores`] —
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each
@@ -81,6 +82,7 @@ mod label;
 mod metrics;
 mod report;
 mod score;
+mod thesis;
 
 pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
@@ -97,3 +99,4 @@ pub use metrics::{
 };
 pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
 pub use score::RowScores;
+pub use thesis::{THESIS_MF, THESIS_THRESHOLD};
