@@ -190,6 +190,7 @@ pub fn fig3_7(options: &Options) -> Result<Reproduced, String> {
             panels,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }
 
@@ -275,5 +276,6 @@ pub fn fig3_8(options: &Options) -> Result<Reproduced, String> {
             panels,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

@@ -143,5 +143,6 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
             panels,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

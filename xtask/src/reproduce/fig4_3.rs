@@ -186,5 +186,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             panels,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

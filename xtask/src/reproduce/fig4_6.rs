@@ -113,5 +113,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             panels: op.panels(K, "uncertainty")?,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

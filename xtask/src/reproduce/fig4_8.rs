@@ -137,5 +137,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             panels,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

@@ -139,5 +139,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             panels: op.panels(K, "conflict value")?,
         }),
         checks,
+        recorded: Vec::new(),
     })
 }

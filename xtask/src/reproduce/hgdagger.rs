@@ -212,5 +212,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data: json!({ "runs": by_environment.iter().flatten().collect::<Vec<_>>() }),
         figure: None,
         checks,
+        recorded: Vec::new(),
     })
 }

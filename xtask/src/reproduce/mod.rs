@@ -36,8 +36,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use concord_data::io::write_with;
-use concord_plot::{CheckRow, Figure, Link, Page, Section, missing_links};
-use serde::Serialize;
+use concord_plot::{CheckRow, Figure, Link, Page, Section, Table, missing_links};
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
 /// What every reproduction receives.
@@ -46,25 +46,53 @@ pub struct Options {
     pub quick: bool,
 }
 
-/// A thesis claim, what was measured and whether it holds.
-#[derive(Serialize)]
+/// The two Option Class configurations every Chapter 4 reproduction runs side by side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Configuration {
+    /// `OptionClassConfig::thesis`: the thesis' step as written.
+    Thesis,
+    /// `OptionClassConfig::default`: Concord's step.
+    Default,
+}
+
+impl Configuration {
+    /// Both, in the order the output lists them.
+    pub const BOTH: [Configuration; 2] = [Configuration::Thesis, Configuration::Default];
+
+    /// The key under `data.configurations` and the tag on the terminal.
+    pub fn name(self) -> &'static str {
+        match self {
+            Configuration::Thesis => "thesis",
+            Configuration::Default => "default",
+        }
+    }
+}
+
+/// A thesis claim, what was measured, the bar fixed before measuring, and whether it holds.
+/// A Chapter 4 check names the configuration it judges and the thesis' own number.
+#[derive(Serialize, Deserialize)]
 pub struct Check {
     claim: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    configuration: Option<Configuration>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    thesis: Option<String>,
     measured: Value,
     bar: String,
     pass: bool,
 }
 
-impl Check {
-    /// The measurement as shown on the terminal and in the index: a JSON string without
-    /// its quotes, anything else as JSON.
-    fn measured_text(&self) -> String {
-        match &self.measured {
-            Value::String(s) => s.clone(),
-            other => other.to_string(),
-        }
+/// The measurement as shown on the terminal and in the index: a JSON string without its
+/// quotes, anything else as JSON.
+fn value_text(value: &Value) -> String {
+    match value {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
     }
+}
 
+impl Check {
     fn new(
         claim: impl Into<String>,
         measured: impl Into<Value>,
@@ -73,20 +101,69 @@ impl Check {
     ) -> Self {
         Self {
             claim: claim.into(),
+            configuration: None,
+            thesis: None,
             measured: measured.into(),
             bar: bar.into(),
             pass,
         }
     }
+
+    /// The check judges `configuration`'s result.
+    fn of(mut self, configuration: Configuration) -> Self {
+        self.configuration = Some(configuration);
+        self
+    }
+
+    /// What the thesis reported for the same claim.
+    fn thesis(mut self, number: impl Into<String>) -> Self {
+        self.thesis = Some(number.into());
+        self
+    }
+
+    /// The claim with its configuration and the thesis' number, as listed on the terminal
+    /// and in the index.
+    fn title(&self) -> String {
+        let mut title = match self.configuration {
+            Some(c) => format!("[{}] {}", c.name(), self.claim),
+            None => self.claim.clone(),
+        };
+        if let Some(number) = &self.thesis {
+            title += &format!(" (thesis: {number})");
+        }
+        title
+    }
 }
 
-/// What a reproduction returns: its parameters, its data, the figure drawn from that data
-/// (for the thesis' figures; tables have none) and its checks.
+/// A value shown beside the checks but not judged: it cannot fail (true by construction of
+/// the data or of the code), or the thesis gives nothing to compare it with.
+#[derive(Serialize)]
+pub struct Recorded {
+    what: String,
+    value: Value,
+    why: String,
+}
+
+impl Recorded {
+    fn new(what: impl Into<String>, value: impl Into<Value>, why: impl Into<String>) -> Self {
+        Self {
+            what: what.into(),
+            value: value.into(),
+            why: why.into(),
+        }
+    }
+}
+
+/// What a reproduction returns: its parameters, its data (a Chapter 4 reproduction's per
+/// configuration under `configurations.thesis` and `configurations.default`), the figure
+/// drawn from that data (for the thesis' figures; tables have none), its checks and the
+/// values it records without judging them.
 pub struct Reproduced {
     parameters: Value,
     data: Value,
     figure: Option<Figure>,
     checks: Vec<Check>,
+    recorded: Vec<Recorded>,
 }
 
 struct Reproduction {
@@ -224,14 +301,19 @@ const REPRODUCTIONS: &[Reproduction] = &[
 /// fails.
 pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
     let selected = crate::select(REPRODUCTIONS, only, |r| r.name, "reproduction")?;
+    run_selected(&selected, out, &Options { quick })
+}
+
+/// [`run`] on the reproductions `selected`.
+fn run_selected(selected: &[&Reproduction], out: &Path, options: &Options) -> Result<(), String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let options = Options { quick };
+    let quick = options.quick;
     let mut failed = Vec::new();
     let mut sections = Vec::new();
     for r in selected {
         eprintln!("reproduce {}: {}", r.name, r.about);
         let start = Instant::now();
-        let result = match (r.run)(&options) {
+        let result = match (r.run)(options) {
             Ok(result) => result,
             Err(e) => {
                 write_index(out, quick, sections)?;
@@ -251,13 +333,22 @@ pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
             println!(
                 "{} [{verdict}] {} — measured {}, bar {}",
                 r.name,
-                c.claim,
-                c.measured_text(),
+                c.title(),
+                value_text(&c.measured),
                 c.bar
             );
             if !c.pass {
-                failed.push(format!("{}: {}", r.name, c.claim));
+                failed.push(format!("{}: {}", r.name, c.title()));
             }
+        }
+        for v in &result.recorded {
+            println!(
+                "{} [recorded] {} — {} ({})",
+                r.name,
+                v.what,
+                value_text(&v.value),
+                v.why
+            );
         }
         let file = json!({
             "name": r.name,
@@ -267,6 +358,7 @@ pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
             "data": result.data,
             "figure": result.figure,
             "checks": result.checks,
+            "recorded": result.recorded,
         });
         let path = out.join(format!("{}.json", r.name));
         let text = serde_json::to_string_pretty(&file).map_err(|e| e.to_string())?;
@@ -321,15 +413,30 @@ fn index_section(r: &Reproduction, result: &Reproduced, svg: Option<String>) -> 
             .checks
             .iter()
             .map(|c| CheckRow {
-                claim: c.claim.clone(),
-                measured: c.measured_text(),
+                claim: c.title(),
+                measured: value_text(&c.measured),
                 bar: c.bar.clone(),
                 pass: c.pass,
             })
             .collect(),
-        table: None,
+        table: recorded_table(&result.recorded),
         links,
     }
+}
+
+/// The recorded values of a section as a table (none when there are none).
+fn recorded_table(recorded: &[Recorded]) -> Option<Table> {
+    (!recorded.is_empty()).then(|| Table {
+        header: vec![
+            "recorded (shown, not judged)".into(),
+            "value".into(),
+            "why not a check".into(),
+        ],
+        rows: recorded
+            .iter()
+            .map(|v| vec![v.what.clone(), value_text(&v.value), v.why.clone()])
+            .collect(),
+    })
 }
 
 fn write_index(out: &Path, quick: bool, sections: Vec<Section>) -> Result<(), String> {
@@ -361,4 +468,50 @@ fn write_index(out: &Path, quick: bool, sections: Vec<Section>) -> Result<(), St
 /// Writes `text` to `path` atomically: a reader never sees half a file.
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
     write_with(path, |w| std::io::Write::write_all(w, text.as_bytes())).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reproduction whose one check fails by design (`fixtures/reproduce/failing_check.json`).
+    fn failing(_: &Options) -> Result<Reproduced, String> {
+        let check: Check = serde_json::from_str(include_str!(
+            "../../../fixtures/reproduce/failing_check.json"
+        ))
+        .map_err(|e| e.to_string())?;
+        Ok(Reproduced {
+            parameters: json!({}),
+            data: json!({}),
+            figure: None,
+            checks: vec![check],
+            recorded: vec![Recorded::new("a value", 1, "shown only")],
+        })
+    }
+
+    const FAILING: Reproduction = Reproduction {
+        name: "failing_fixture",
+        about: "a fixture with one failing check",
+        run: failing,
+    };
+
+    #[test]
+    fn a_failing_check_is_reported_in_the_result_the_json_and_the_index() {
+        let dir = tempfile::tempdir().unwrap();
+        let error = run_selected(&[&FAILING], dir.path(), &Options { quick: true }).unwrap_err();
+        assert!(
+            error.contains("1 check(s) failed")
+                && error.contains("[thesis] a deliberately failing check: 2 + 2 = 5 (thesis: 5)"),
+            "{error}"
+        );
+        let file: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("failing_fixture.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(file["checks"][0]["pass"], false);
+        assert_eq!(file["checks"][0]["configuration"], "thesis");
+        assert_eq!(file["recorded"][0]["what"], "a value");
+        let html = std::fs::read_to_string(dir.path().join("index.html")).unwrap();
+        assert!(html.contains("✗ FAIL") && html.contains("recorded (shown, not judged)"));
+    }
 }

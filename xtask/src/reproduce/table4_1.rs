@@ -211,5 +211,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data: json!({ "dimension": "a_x", "rows": table(&rows, 0) }),
         figure: None,
         checks,
+        recorded: Vec::new(),
     })
 }

@@ -43,5 +43,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data: json!({ "dimension": "a_y", "rows": table(&rows, 1) }),
         figure: None,
         checks,
+        recorded: Vec::new(),
     })
 }

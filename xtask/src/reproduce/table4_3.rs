@@ -269,5 +269,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data: json!({ "obstacle2d": obstacle_rows, "twogoal1d": line_rows }),
         figure: None,
         checks,
+        recorded: Vec::new(),
     })
 }

@@ -159,5 +159,6 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data: json!({ "runs": runs, "single_successes": single_ok, "iterative_successes": iterative_ok }),
         figure: None,
         checks,
+        recorded: Vec::new(),
     })
 }

@@ -260,6 +260,7 @@ pub fn fig3_3(options: &Options) -> Result<Reproduced, String> {
             panels,
         )),
         checks,
+        recorded: Vec::new(),
     })
 }
 
@@ -311,6 +312,7 @@ pub fn fig3_4(options: &Options) -> Result<Reproduced, String> {
             ],
         )),
         checks,
+        recorded: Vec::new(),
     })
 }
 
@@ -392,6 +394,7 @@ pub fn fig3_5(options: &Options) -> Result<Reproduced, String> {
             ],
         )),
         checks,
+        recorded: Vec::new(),
     })
 }
 
@@ -484,6 +487,7 @@ fn appendix(
             ],
         )),
         checks,
+        recorded: Vec::new(),
     })
 }
 

@@ -287,6 +287,7 @@ pub fn fig3_6(options: &Options) -> Result<Reproduced, String> {
             "Fig. 3.6: conflict values and aleatoric uncertainty, conflicting 2-D data",
         )),
         checks,
+        recorded: Vec::new(),
     })
 }
 
@@ -370,6 +371,7 @@ fn contrasting(
         }),
         figure: Some(a.figure(name, title)),
         checks,
+        recorded: Vec::new(),
     })
 }
 
