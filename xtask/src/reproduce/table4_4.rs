@@ -18,7 +18,7 @@ use concord_options::{
 use serde::Serialize;
 use serde_json::json;
 
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The detector seeds ("runs") of the full table.
 const DETECTOR_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
@@ -87,35 +87,40 @@ fn required(runs: usize) -> usize {
     (REQUIRED_RATE * runs as f64).ceil() as usize
 }
 
-pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let (dataset_seeds, detector_seeds): (&[u64], &[u64]) = if options.quick {
-        (&BENCHMARK_SEEDS[..2], &DETECTOR_SEEDS[..2])
-    } else {
-        (&BENCHMARK_SEEDS, &DETECTOR_SEEDS)
-    };
-    let env = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
-    let demonstrator = DemonstratorConfig::default();
-    let mixed = env.demonstrator(demonstrator).map_err(|e| e.to_string())?;
-    let suite = benchmark_suite(&env, &mixed).map_err(|e| e.to_string())?;
+/// The thesis' Table 4.4: successes per set (of 5 detector seeds), single-run and iterative.
+const THESIS_SINGLE: [usize; 5] = [4, 2, 3, 1, 4];
+const THESIS_ITERATIVE: [usize; 5] = [3, 3, 3, 2, 4];
+
+/// How far the thesis configuration's success rate may lie from the thesis' own (14/25 =
+/// 0.56, 15/25 = 0.6) and still count as reproducing it: two binomial standard deviations
+/// of 25 runs (2 x 0.1), fixed before measuring.
+const THESIS_RATE_TOLERANCE: f64 = 0.2;
+
+/// One configuration's runs over the selected datasets and detector seeds.
+fn runs_of(
+    configuration: Configuration,
+    suite: &[(u64, &Dataset, PairRule)],
+    detector_seeds: &[u64],
+) -> Result<Vec<Run>, String> {
     let mut runs = Vec::new();
-    for (&dataset_seed, data) in BENCHMARK_SEEDS.iter().zip(&suite) {
-        if !dataset_seeds.contains(&dataset_seed) {
-            continue;
-        }
-        let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
+    for (dataset_seed, data, rule) in suite {
         for &detector_seed in detector_seeds {
-            let config = OptionClassConfig {
-                seed: detector_seed,
-                ..OptionClassConfig::default()
+            let config = match configuration {
+                Configuration::Thesis => OptionClassConfig::thesis(detector_seed),
+                Configuration::Default => OptionClassConfig {
+                    seed: detector_seed,
+                    ..OptionClassConfig::default()
+                },
             };
             let run = Run {
-                dataset_seed,
+                dataset_seed: *dataset_seed,
                 detector_seed,
-                single: single(data, &config, &rule)?,
-                iterative: iterative(data, &config, &rule)?,
+                single: single(data, &config, rule)?,
+                iterative: iterative(data, &config, rule)?,
             };
             eprintln!(
-                "  set {dataset_seed} seed {detector_seed}: single {} (|O| {}, left {}, over {}), iterative {} (left {}, over {})",
+                "  {} set {dataset_seed} seed {detector_seed}: single {} (|O| {}, left {}, over {}), iterative {} (left {}, over {})",
+                configuration.name(),
                 run.single.success,
                 run.single.conflict_set,
                 run.single.remaining,
@@ -127,24 +132,113 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             runs.push(run);
         }
     }
-    let n = runs.len();
+    Ok(runs)
+}
+
+/// Successes of `mode` per dataset seed, in `seeds`' order.
+fn per_set(runs: &[Run], seeds: &[u64], mode: fn(&Run) -> &Verdict) -> Vec<usize> {
+    seeds
+        .iter()
+        .map(|&s| {
+            runs.iter()
+                .filter(|r| r.dataset_seed == s && mode(r).success)
+                .count()
+        })
+        .collect()
+}
+
+fn single_mode(r: &Run) -> &Verdict {
+    &r.single
+}
+
+fn iterative_mode(r: &Run) -> &Verdict {
+    &r.iterative
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let (dataset_seeds, detector_seeds): (&[u64], &[u64]) = if options.quick {
+        (&BENCHMARK_SEEDS[..2], &DETECTOR_SEEDS[..2])
+    } else {
+        (&BENCHMARK_SEEDS, &DETECTOR_SEEDS)
+    };
+    let env = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
+    let demonstrator = DemonstratorConfig::default();
+    let mixed = env.demonstrator(demonstrator).map_err(|e| e.to_string())?;
+    let suite = benchmark_suite(&env, &mixed).map_err(|e| e.to_string())?;
+    let mut selected = Vec::new();
+    for (&dataset_seed, data) in BENCHMARK_SEEDS.iter().zip(&suite) {
+        if dataset_seeds.contains(&dataset_seed) {
+            let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
+            selected.push((dataset_seed, data, rule));
+        }
+    }
+    let n = dataset_seeds.len() * detector_seeds.len();
     let bar = required(n);
-    let count = |pick: fn(&Run) -> &Verdict| runs.iter().filter(|r| pick(r).success).count();
-    let (single_ok, iterative_ok) = (count(|r| &r.single), count(|r| &r.iterative));
-    let checks = vec![
-        Check::new(
-            "single-run Option Classes resolve the benchmark datasets (thesis: 14 of 25)",
-            format!("{single_ok} of {n}"),
-            format!(">= {bar} of {n}"),
-            single_ok >= bar,
-        ),
-        Check::new(
-            "iterative Option Classes resolve the benchmark datasets (thesis: 15 of 25)",
-            format!("{iterative_ok} of {n}"),
-            format!(">= {bar} of {n}"),
-            iterative_ok >= bar,
-        ),
-    ];
+    let thesis_number = |per_set: &[usize; 5]| {
+        let shown: Vec<String> = dataset_seeds
+            .iter()
+            .map(|&s| format!("{}/5", per_set[(s - 1) as usize]))
+            .collect();
+        format!(
+            "{} of 25; sets {}",
+            per_set.iter().sum::<usize>(),
+            shown.join(", ")
+        )
+    };
+    let mut checks = Vec::new();
+    let mut recorded = Vec::new();
+    let mut configurations = serde_json::Map::new();
+    for configuration in Configuration::BOTH {
+        let runs = runs_of(configuration, &selected, detector_seeds)?;
+        let modes: [(&str, fn(&Run) -> &Verdict, &[usize; 5]); 2] = [
+            ("single-run", single_mode, &THESIS_SINGLE),
+            ("iterative", iterative_mode, &THESIS_ITERATIVE),
+        ];
+        for (mode, pick, thesis) in modes {
+            let ok = runs.iter().filter(|r| pick(r).success).count();
+            let claim = format!("{mode} Option Classes resolve the benchmark datasets");
+            let check = match configuration {
+                Configuration::Thesis => {
+                    let rate = ok as f64 / n as f64;
+                    let target = thesis.iter().sum::<usize>() as f64 / 25.0;
+                    Check::new(
+                        format!("{claim} about as often as in the thesis"),
+                        format!("{ok} of {n}"),
+                        format!(
+                            "success rate within {THESIS_RATE_TOLERANCE} of the thesis' {target}"
+                        ),
+                        (rate - target).abs() <= THESIS_RATE_TOLERANCE,
+                    )
+                }
+                Configuration::Default => Check::new(
+                    claim,
+                    format!("{ok} of {n}"),
+                    format!(">= {bar} of {n}"),
+                    ok >= bar,
+                ),
+            };
+            checks.push(check.of(configuration).thesis(thesis_number(thesis)));
+            recorded.push(Recorded::new(
+                format!(
+                    "[{}] {mode} successes per set {dataset_seeds:?} (thesis' pattern: {})",
+                    configuration.name(),
+                    thesis_number(thesis)
+                ),
+                json!(per_set(&runs, dataset_seeds, pick)),
+                "the thesis' per-set counts come from its own datasets; ours are other draws of the same world, so a per-set match is not a claim",
+            ));
+        }
+        configurations.insert(
+            configuration.name().into(),
+            json!({
+                "runs": runs,
+                "single_successes": runs.iter().filter(|r| r.single.success).count(),
+                "iterative_successes": runs.iter().filter(|r| r.iterative.success).count(),
+                "single_per_set": per_set(&runs, dataset_seeds, single_mode),
+                "iterative_per_set": per_set(&runs, dataset_seeds, iterative_mode),
+            }),
+        );
+    }
     Ok(Reproduced {
         parameters: json!({
             "environment": "Obstacle2D (default config)",
@@ -152,13 +246,17 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "trajectories": BENCHMARK_TRAJECTORIES,
             "detector_seeds": detector_seeds,
             "demonstrator": { "choice": "random side per trajectory, 50/50", "action_noise": demonstrator.action_noise },
-            "option_classes": "OptionClassConfig::default() with seed = detector seed",
+            "option_classes": {
+                "thesis": "OptionClassConfig::thesis(detector seed)",
+                "default": "OptionClassConfig::default() with seed = detector seed",
+            },
             "pair_rule": "radius 1.5 x mean step length (normalised states), converging pairs, |a| >= 0.5",
             "required_rate": REQUIRED_RATE,
+            "thesis_rate_tolerance": THESIS_RATE_TOLERANCE,
         }),
-        data: json!({ "runs": runs, "single_successes": single_ok, "iterative_successes": iterative_ok }),
+        data: json!({ "configurations": configurations }),
         figure: None,
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }
