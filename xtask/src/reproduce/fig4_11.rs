@@ -10,89 +10,102 @@
 //! actions, (c)/(d) the policy cloned from them, (e)/(f) the CVA's normalised conflict,
 //! (g)/(h) the corrected demonstrations, (i)/(j) the policy cloned from those.
 
-use concord_data::Dataset;
-use concord_envs::{BcPolicy, Env, Reach3D, Reach3DConfig};
+use concord_envs::{Env, Reach3D, Reach3DConfig};
 use concord_options::Detector;
 use concord_plot::{Figure, Panel};
 use serde_json::json;
 
 use super::oc_figures::{
-    self, GRID, Operation, action_panel, benchmark_data, commitment, conflict_rows, contrast,
-    prediction_panel, resolved_check, round, score_scale, state_panel,
+    self, GRID, Operation, action_panel, benchmark_data, changed_layer, changed_rows, commitment,
+    conflict_rows, contrast, prediction_panel, reach_outline, resolved_check, round, score_scale,
+    state_panel,
 };
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The CVA's state kernel width (as Fig. 4.9).
 const SIGMA: f64 = 0.05;
 
-/// The panels of `policy` over `data`'s states, one per action dimension.
-fn policy_panels(
-    title: &mut dyn FnMut(&str, usize) -> String,
-    what: &str,
-    data: &Dataset,
-    policy: &BcPolicy,
-) -> Result<Vec<Panel>, String> {
-    (0..2)
-        .map(|k| prediction_panel(&title(what, k), data, policy, k, GRID))
-        .collect()
+/// Each panel's title: its letter, what it shows, and the action dimension.
+fn title(letter: &str, what: &str, name: &str) -> String {
+    format!("({letter}) {what}, {name}")
 }
 
-pub fn run(_options: &Options) -> Result<Reproduced, String> {
-    let env = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
-    let data = benchmark_data(&env, Reach3D::demonstrator)?;
-    let op = Operation::new(
-        env.spec(),
-        data,
-        oc_figures::config(Detector::CvaMax { sigma: SIGMA }),
-    )?;
-    let run = &op.run;
-    let mut panels = Vec::new();
-    let letters = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"];
-    let mut letter = letters.iter();
+/// The panels the configurations share ((a)-(f): the demonstrations, the dirty policy and
+/// the CVA's conflict, which both configurations compute alike), then (g)-(j) of each.
+fn panels(ops: [&Operation; 2]) -> Result<Vec<Panel>, String> {
+    let run = &ops[0].run;
     let names = run.data.action_names();
-    // Each panel's title: its letter, what it shows, and the action dimension.
-    let mut title = |what: &str, k: usize| {
-        format!(
-            "({}) {what}, {}",
-            letter.next().copied().unwrap_or("?"),
-            names[k]
-        )
-    };
+    let mut panels = Vec::new();
     for k in 0..2 {
-        panels.push(action_panel(&title("demonstrations", k), &run.data, k));
+        panels.push(action_panel(
+            &title(["a", "b"][k], "demonstrations", &names[k]),
+            &run.data,
+            k,
+        ));
     }
-    panels.extend(policy_panels(
-        &mut title,
-        "policy cloned from (a)/(b)",
-        &run.data,
-        &op.dirty,
-    )?);
+    for k in 0..2 {
+        panels.push(prediction_panel(
+            &title(["c", "d"][k], "policy cloned from (a)/(b)", &names[k]),
+            &run.data,
+            &ops[0].dirty,
+            k,
+            GRID,
+        )?);
+    }
     for k in 0..2 {
         panels.push(state_panel(
-            &title("conflict value", k),
+            &title(["e", "f"][k], "conflict value", &names[k]),
             &run.data,
             "CVA per-point maximum",
             &run.scores(k),
             score_scale("normalised conflict value"),
         ));
     }
-    for k in 0..2 {
-        panels.push(action_panel(
-            &title("corrected demonstrations", k),
-            &run.cleaned.data,
-            k,
-        ));
+    for (op, configuration) in ops.into_iter().zip(Configuration::BOTH) {
+        let c = configuration.name();
+        for k in 0..2 {
+            let mut corrected = action_panel(
+                &format!(
+                    "{c}: {}",
+                    title(["g", "h"][k], "corrected demonstrations", &names[k])
+                ),
+                &op.run.cleaned.data,
+                k,
+            );
+            corrected.layers.push(changed_layer(
+                &run.data,
+                &changed_rows(&run.data, &op.run.cleaned.data, k),
+            ));
+            panels.push(corrected);
+        }
+        for k in 0..2 {
+            panels.push(prediction_panel(
+                &format!(
+                    "{c}: {}",
+                    title(["i", "j"][k], "policy cloned from (g)/(h)", &names[k])
+                ),
+                &run.data,
+                &op.clean,
+                k,
+                GRID,
+            )?);
+        }
     }
-    panels.extend(policy_panels(
-        &mut title,
-        "policy cloned from (g)/(h)",
-        &run.data,
-        &op.clean,
-    )?);
+    for panel in &mut panels {
+        panel.layers.extend(ops[0].outline.iter().cloned());
+    }
+    Ok(panels)
+}
+
+/// One configuration's checks, recorded values and data.
+fn judged(
+    op: &Operation,
+    configuration: Configuration,
+) -> Result<(Vec<Check>, Vec<Recorded>, serde_json::Value), String> {
+    let run = &op.run;
     let lateral = &run.outcome.dimensions[0];
     let forward = &run.outcome.dimensions[1];
     let conflict = conflict_rows(&run.data, &run.rule, 0)?;
-    let ratio = contrast(&run.scores(0), &conflict);
     let (dirty, clean) = (
         commitment(&op.dirty, &run.data, &conflict, 0)?,
         commitment(&op.clean, &run.data, &conflict, 0)?,
@@ -101,48 +114,79 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
         resolved_check(
             "(g) in the first action dimension the conflicts between +1 and -1 are replaced: opposing a_x pairs before -> after",
             lateral,
-        ),
-        Check::new(
-            "(h) the second action dimension is left without opposing conflicts: opposing a_y pairs after",
-            json!({ "before": forward.pairs_before, "after": forward.remaining }),
-            "after = 0",
-            forward.remaining == 0,
-        ),
-        Check::new(
-            "(e) the peak conflict values coincide with the most conflicting rows: mean score in O over the mean outside it, a_x",
-            round(ratio),
-            ">= 3",
-            ratio >= 3.0,
-        ),
+        )
+        .of(configuration),
         Check::new(
             "(i) vs (c): the policy cloned from the corrected data acts closer to +1 or -1 where the demonstrations conflicted: mean |a_x| over O",
             json!({ "dirty": round(dirty), "clean": round(clean) }),
             "clean > dirty (the thesis: an improvement, \"less pronounced\" and \"unoptimised\")",
             clean > dirty,
-        ),
+        )
+        .of(configuration),
     ];
+    let recorded = vec![Recorded::new(
+        format!(
+            "[{}] (h) opposing a_y pairs before -> after",
+            configuration.name()
+        ),
+        json!({ "before": forward.pairs_before, "after": forward.remaining }),
+        "0 by construction of the world: every demonstrator moves towards the goal (a_y > 0), and a label is one of the class's own values",
+    )];
+    let data = json!({
+        "run": oc_figures::run_summary(run),
+        "conflict_rows": conflict.len(),
+        "commitment": { "dirty": round(dirty), "clean": round(clean) },
+    });
+    Ok((checks, recorded, data))
+}
+
+pub fn run(_options: &Options) -> Result<Reproduced, String> {
+    let env = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
+    let data = benchmark_data(&env, Reach3D::demonstrator)?;
+    let detector = Detector::CvaMax { sigma: SIGMA };
+    let default = Operation::new(
+        env.spec(),
+        data,
+        oc_figures::configured(Configuration::Default, detector.clone()),
+    )?
+    .outlined(reach_outline(&env));
+    let thesis = default.with_config(
+        env.spec(),
+        oc_figures::configured(Configuration::Thesis, detector),
+    )?;
+    let conflict = conflict_rows(&default.run.data, &default.run.rule, 0)?;
+    let ratio = contrast(&default.run.scores(0), &conflict);
+    let mut checks = vec![Check::new(
+        "(e) the peak conflict values coincide with the most conflicting rows: mean score in O over the mean outside it, a_x",
+        round(ratio),
+        ">= 3",
+        ratio >= 3.0,
+    )];
+    let mut recorded = Vec::new();
+    let mut configurations = serde_json::Map::new();
+    for (op, configuration) in [&thesis, &default].into_iter().zip(Configuration::BOTH) {
+        let (c, r, data) = judged(op, configuration)?;
+        checks.extend(c);
+        recorded.extend(r);
+        configurations.insert(configuration.name().into(), data);
+    }
     Ok(Reproduced {
         parameters: json!({
             "environment": "Reach3D (default config: vertical gain 0)",
             "dataset": "20 random-side demonstrations, seed 1",
             "projection": "state (x, y); z is constant (vertical motion locked)",
-            "option_classes": format!("OptionClassConfig::default() with Detector::CvaMax {{ sigma: {SIGMA} }}, seed 1"),
+            "option_classes": format!("OptionClassConfig::thesis(1) and OptionClassConfig::default() (seed 1), each with Detector::CvaMax {{ sigma: {SIGMA} }}"),
             "bc": "BcConfig::default(), seed 1",
             "grid": GRID,
         }),
-        data: json!({
-            "run": oc_figures::run_summary(run),
-            "conflict_rows": conflict.len(),
-            "score_contrast": round(ratio),
-            "commitment": { "dirty": round(dirty), "clean": round(clean) },
-        }),
+        data: json!({ "score_contrast": round(ratio), "configurations": configurations }),
         figure: Some(Figure {
             name: "fig4_11".into(),
-            title: "Fig. 4.11: Option Classes with the CVA on Reach3D (horizontal plane)".into(),
+            title: "Fig. 4.11: Option Classes with the CVA on Reach3D (horizontal plane; thesis configuration, then default)".into(),
             columns: 2,
-            panels,
+            panels: panels([&thesis, &default])?,
         }),
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }

@@ -9,11 +9,11 @@
 use concord_cluster::{Grid, Kde, KdeConfig, PeakOptions, find_peaks};
 use concord_options::LabelSelector;
 use concord_plot::{Axis, Colour, Figure, Layer, Panel};
-use serde_json::json;
+use serde_json::{Value, json};
 
 use super::figkit::median;
-use super::oc_figures::{obstacle_ue, points, round};
-use super::{Check, Options, Reproduced};
+use super::oc_figures::{Operation, obstacle_ue, points, round};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The lateral action.
 const K: usize = 0;
@@ -75,8 +75,11 @@ fn density(
     })
 }
 
-pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let op = obstacle_ue(options.quick)?;
+/// One configuration's densities: its checks, recorded values, data and panels.
+fn judged(
+    op: &Operation,
+    configuration: Configuration,
+) -> Result<(Vec<Check>, Vec<Recorded>, Value, Vec<Panel>), String> {
     let run = &op.run;
     let name = run.data.action_names()[K].clone();
     let bounds = run.data.action_space().dims()[K].bounds();
@@ -132,7 +135,12 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         }));
         let (px, py): (Vec<f64>, Vec<f64>) = d.peaks.iter().copied().unzip();
         panels.push(Panel {
-            title: format!("option class {} ({} rows)", d.class, values.len()),
+            title: format!(
+                "{}: option class {} ({} rows)",
+                configuration.name(),
+                d.class,
+                values.len()
+            ),
             x: Axis::new(format!("action {name}")),
             y: Axis::new("density"),
             layers: vec![
@@ -148,44 +156,67 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     }
     let checks = vec![
         Check::new(
-            "the option classes whose densities the figure shows",
+            "several option classes, each with its own density (the thesis shows several)",
             n,
-            ">= 1",
-            n >= 1,
-        ),
-        Check::new(
-            "the highest peak is the label the pass chose (within one grid step), per class",
-            format!("{label_ok} of {n}"),
-            format!("{n} of {n}"),
-            label_ok == n,
-        ),
+            ">= 2",
+            n >= 2,
+        )
+        .of(configuration),
         Check::new(
             "the highest peak is the most frequent action: on the majority side, within one bandwidth of its median",
             format!("{majority_ok} of {n}"),
             format!("{n} of {n}"),
-            majority_ok == n,
-        ),
+            n > 0 && majority_ok == n,
+        )
+        .of(configuration),
         Check::new(
             "peak detection captures both demonstrated actions: a class with strong left and right actions has a peak on each side",
             format!("{both_ok} of {n}"),
             format!("{n} of {n}"),
-            both_ok == n,
-        ),
+            n > 0 && both_ok == n,
+        )
+        .of(configuration),
     ];
+    let recorded = vec![Recorded::new(
+        format!(
+            "[{}] classes whose highest peak is the pass' label (within one grid step)",
+            configuration.name()
+        ),
+        format!("{label_ok} of {n}"),
+        "true by construction: the figure recomputes the density the pass chose its label from",
+    )];
+    Ok((checks, recorded, json!({ "classes": rows }), panels))
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let mut checks = Vec::new();
+    let mut recorded = Vec::new();
+    let mut panels = Vec::new();
+    let mut configurations = serde_json::Map::new();
+    let mut selector = None;
+    for configuration in Configuration::BOTH {
+        let op = obstacle_ue(options.quick, configuration)?;
+        selector = Some(format!("{:?}", op.run.config.selector));
+        let (c, r, data, p) = judged(&op, configuration)?;
+        checks.extend(c);
+        recorded.extend(r);
+        panels.extend(p);
+        configurations.insert(configuration.name().into(), data);
+    }
     Ok(Reproduced {
         parameters: json!({
-            "run": "fig4_6's (Obstacle2D benchmark set 1, split network, seed 1)",
-            "selector": format!("{:?}", run.config.selector),
+            "run": "fig4_6's (Obstacle2D benchmark set 1, split network, seed 1), thesis configuration and default",
+            "selector": selector,
             "min_relative_prominence": MIN_RELATIVE_PROMINENCE,
         }),
-        data: json!({ "classes": rows }),
+        data: json!({ "configurations": configurations }),
         figure: Some(Figure {
             name: "fig4_3".into(),
-            title: "Fig. 4.3: action densities inside the option classes, peaks in red".into(),
+            title: "Fig. 4.3: action densities inside the option classes, peaks in red (thesis configuration, then default)".into(),
             columns: panels.len().clamp(1, 3),
             panels,
         }),
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }

@@ -12,12 +12,12 @@ use concord_envs::{BcPolicy, Env, TwoGoal1D, TwoGoal1DConfig};
 use concord_plot::{Axis, Colour, Figure, Layer, Panel};
 use serde_json::json;
 
-use super::fig4_6::{contained_check, operation_checks};
+use super::fig4_6::both_judged;
 use super::figkit::linspace;
 use super::oc_figures::{
     self, Operation, benchmark_data, conflict_rows, points, round, score_scale,
 };
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Reproduced};
 
 const K: usize = 0;
 
@@ -82,20 +82,73 @@ fn policy_panel(title: &str, policy: &BcPolicy, data: &Dataset) -> Result<Panel,
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = TwoGoal1D::new(TwoGoal1DConfig::default()).map_err(|e| e.to_string())?;
     let data = benchmark_data(&env, TwoGoal1D::demonstrator)?;
-    let op = Operation::new(env.spec(), data, oc_figures::split_config(options.quick))?;
+    let default = Operation::new(env.spec(), data, oc_figures::split_config(options.quick))?;
+    let thesis = default.with_config(
+        env.spec(),
+        oc_figures::split_configured(Configuration::Thesis, options.quick),
+    )?;
+    let mut judged = both_judged([&thesis, &default], K, "uncertainty", true)?;
+    let mut panels = Vec::new();
+    for (op, configuration) in [&thesis, &default].into_iter().zip(Configuration::BOTH) {
+        let (check, cover) = cover_check(op)?;
+        judged.checks.push(check.of(configuration));
+        judged.data["configurations"][configuration.name()]["conflict_covered"] = json!(cover);
+        let mut drawn = six_panels(op)?;
+        if configuration == Configuration::Default {
+            drawn.drain(..2);
+        }
+        for p in drawn
+            .iter_mut()
+            .filter(|p| !p.title.starts_with("(a)") && !p.title.starts_with("(b)"))
+        {
+            p.title = format!("{}: {}", configuration.name(), p.title);
+        }
+        panels.extend(drawn);
+    }
+    Ok(Reproduced {
+        parameters: json!({
+            "environment": "TwoGoal1D (default config)",
+            "dataset": "20 random-goal demonstrations, seed 1",
+            "option_classes": {
+                "thesis": "OptionClassConfig::thesis(1), split network",
+                "default": "OptionClassConfig::default(), split network, seed 1",
+            },
+            "training": format!("{:?}", oc_figures::training(options.quick)),
+            "bc": "BcConfig::default(), seed 1",
+        }),
+        data: judged.data,
+        figure: Some(Figure {
+            name: "fig4_5".into(),
+            title: "Fig. 4.5: Option Classes on TwoGoal1D (thesis configuration, then default)"
+                .into(),
+            columns: 3,
+            panels,
+        }),
+        checks: judged.checks,
+        recorded: judged.recorded,
+    })
+}
+
+/// (d): the share of the conflict set inside a class.
+fn cover_check(op: &Operation) -> Result<(Check, f64), String> {
     let run = &op.run;
-    let (mut checks, data) = operation_checks(&op, K, "uncertainty")?;
-    checks.push(contained_check(&op, K));
     let conflict = conflict_rows(&run.data, &run.rule, K)?;
     let classes = run.classes(K);
     let covered = conflict.iter().filter(|&&i| classes[i].is_some()).count();
-    let cover = covered as f64 / conflict.len().max(1) as f64;
-    checks.push(Check::new(
+    let cover = round(covered as f64 / conflict.len().max(1) as f64);
+    let check = Check::new(
         "(d) the option classes cover the conflicting rows: share of O inside a class",
-        json!({ "covered": covered, "conflict_set": conflict.len(), "share": round(cover) }),
+        json!({ "covered": covered, "conflict_set": conflict.len(), "share": cover }),
         ">= 0.9",
         cover >= 0.9,
-    ));
+    );
+    Ok((check, cover))
+}
+
+/// The thesis' panels (a)-(f) of one operation.
+fn six_panels(op: &Operation) -> Result<Vec<Panel>, String> {
+    let run = &op.run;
+    let classes = run.classes(K);
     let scores = run.scores(K);
     let xs = state(&run.data);
     let (x, y) = (
@@ -134,22 +187,5 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         data_panel("(e) corrected demonstrations", &run.cleaned.data),
         policy_panel("(f) policy cloned from (e)", &op.clean, &run.cleaned.data)?,
     ];
-    Ok(Reproduced {
-        parameters: json!({
-            "environment": "TwoGoal1D (default config)",
-            "dataset": "20 random-goal demonstrations, seed 1",
-            "option_classes": "OptionClassConfig::default(), split network, seed 1",
-            "training": format!("{:?}", oc_figures::training(options.quick)),
-            "bc": "BcConfig::default(), seed 1",
-        }),
-        data: json!({ "operation": data, "conflict_covered": round(cover) }),
-        figure: Some(Figure {
-            name: "fig4_5".into(),
-            title: "Fig. 4.5: Option Classes on TwoGoal1D".into(),
-            columns: 3,
-            panels,
-        }),
-        checks,
-        recorded: Vec::new(),
-    })
+    Ok(panels)
 }

@@ -13,11 +13,11 @@ use concord_options::{Detector, OptionClassConfig, correction_outcome, option_cl
 use concord_plot::Figure;
 use serde_json::json;
 
-use super::fig4_6::operation_checks;
+use super::fig4_6::{contrast_check, operation_checks};
 use super::oc_figures::{
-    self, Operation, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
+    self, Operation, both_panels, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
 };
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The lateral action.
 const K: usize = 0;
@@ -48,26 +48,28 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
     }
 }
 
-pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let env = obstacle()?;
-    let ue = obstacle_ue(options.quick)?;
-    let config = oc_figures::config(Detector::CvaMax { sigma: SIGMA });
-    let op = ue.with_config(concord_envs::Env::spec(&env), config.clone())?;
-    let (mut checks, data) = operation_checks(&op, K, "conflict value")?;
-
+/// One configuration's CVA pass over `ue`'s data, judged against `ue` (the split-network
+/// pass of the same configuration): its checks, recorded values and data.
+fn judged(
+    ue: &Operation,
+    op: &Operation,
+    configuration: Configuration,
+) -> Result<(Vec<Check>, Vec<Recorded>, serde_json::Value), String> {
+    let judged = operation_checks(op, K, configuration)?;
+    let mut checks = judged.checks;
     let cva_rows = class_rows(&op.run.classes(K));
     let ue_rows = class_rows(&ue.run.classes(K));
     let share = |op: &Operation| {
         let c = &op.run.cleaned.report.channels[K];
         c.clustered_rows() as f64 / op.run.data.len() as f64
     };
-    let (cva_high, ue_high) = (share(&op), share(&ue));
+    let (cva_high, ue_high) = (share(op), share(ue));
     let over = |op: &Operation| op.run.outcome.dimensions[K].overcorrected;
     // The mean over all rows is far weaker than the maximum on the absolute scale, so its
-    // threshold is adjusted as the thesis did: no strength floor, Otsu's cut alone.
+    // threshold is adjusted as the thesis did: no strength floor.
     let mean_config = OptionClassConfig {
         min_strength: 0.0,
-        ..oc_figures::config(Detector::CvaMean { sigma: SIGMA })
+        ..oc_figures::configured(configuration, Detector::CvaMean { sigma: SIGMA })
     };
     let mean = option_classes(&op.run.data, &mean_config, &Silent).map_err(|e| e.to_string())?;
     let mean_rows = class_rows(&mean.report.class_of(&op.run.data.action_names()[K]));
@@ -86,59 +88,89 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             json!({ "cva": cva_rows.len(), "uncertainty": ue_rows.len() }),
             "cva > uncertainty",
             cva_rows.len() > ue_rows.len(),
-        ),
+        )
+        .of(configuration),
         Check::new(
             "the correction extends to rows that did not need it: values of a_x changed outside the conflict set O",
-            json!({ "cva": over(&op), "uncertainty": over(&ue) }),
+            json!({ "cva": over(op), "uncertainty": over(ue) }),
             "cva > uncertainty",
-            over(&op) > over(&ue),
-        ),
+            over(op) > over(ue),
+        )
+        .of(configuration),
         Check::new(
-            "(c) the CVA scores high over a larger area: share of rows the pass selects (threshold and hysteresis)",
+            "(c) the CVA scores high over a larger area: share of rows the pass selects",
             json!({ "cva": round(cva_high), "uncertainty": round(ue_high) }),
             "cva > uncertainty",
             cva_high > ue_high,
-        ),
+        )
+        .of(configuration),
         Check::new(
-            "per-point maximum or mean conflict hardly changes the CVA's output: correlation of the two normalised score maps over the rows",
-            round(correlation),
-            ">= 0.8",
-            correlation >= 0.8,
-        ),
-        Check::new(
-            "with the mean (threshold adjusted) the conflicts are resolved as well: opposing pairs of a_x left",
+            "with the mean (no strength floor) the conflicts are resolved as well: opposing pairs of a_x left",
             mean_outcome.dimensions[K].remaining,
             "= 0",
             mean_outcome.dimensions[K].remaining == 0,
-        ),
+        )
+        .of(configuration),
     ]);
+    let mut recorded = judged.recorded;
+    recorded.push(Recorded::new(
+        format!(
+            "[{}] correlation of the per-point max and mean score maps over the rows",
+            configuration.name()
+        ),
+        round(correlation),
+        "the thesis says \"little difference\" without a number; the old bar (0.8) was set after measuring 0.804",
+    ));
+    let data = json!({
+        "cva": judged.data,
+        "class_rows": { "cva_max": cva_rows.len(), "cva_mean": mean_rows.len(), "uncertainty": ue_rows.len() },
+        "selected_share": { "cva": round(cva_high), "uncertainty": round(ue_high) },
+        "changed_outside_conflict_set": { "cva": over(op), "uncertainty": over(ue) },
+        "cva_mean_classes": mean.report.classes.len(),
+        "max_mean_jaccard": round(jaccard),
+        "max_mean_correlation": round(correlation),
+        "cva_mean_outcome": outcome_json(&mean_outcome),
+    });
+    Ok((checks, recorded, data))
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let env = obstacle()?;
+    let mut ops = Vec::new();
+    let mut checks = Vec::new();
+    let mut recorded = Vec::new();
+    let mut configurations = serde_json::Map::new();
+    for configuration in Configuration::BOTH {
+        let ue = obstacle_ue(options.quick, configuration)?;
+        let config = oc_figures::configured(configuration, Detector::CvaMax { sigma: SIGMA });
+        let op = ue.with_config(concord_envs::Env::spec(&env), config)?;
+        if configuration == Configuration::Default {
+            checks.push(contrast_check(&op, K, "conflict value")?);
+        }
+        let (c, r, data) = judged(&ue, &op, configuration)?;
+        checks.extend(c);
+        recorded.extend(r);
+        configurations.insert(configuration.name().into(), data);
+        ops.push(op);
+    }
     Ok(Reproduced {
         parameters: json!({
             "environment": "Obstacle2D (default config)",
             "dataset": "benchmark set 1: 20 random-side demonstrations, seed 1 (as fig4_6)",
-            "option_classes": format!("OptionClassConfig::default() with Detector::CvaMax {{ sigma: {SIGMA} }}, seed 1; comparison: CvaMean with the same sigma and min_strength 0, and fig4_6's split-network run"),
+            "option_classes": format!("OptionClassConfig::thesis(1) and OptionClassConfig::default() (seed 1), each with Detector::CvaMax {{ sigma: {SIGMA} }}; comparison: CvaMean with the same sigma and min_strength 0, and fig4_6's split-network run of the same configuration"),
             "bc": "BcConfig::default(), seed 1",
             "grid": oc_figures::GRID,
         }),
-        data: json!({
-            "cva": data,
-            "class_rows": { "cva_max": cva_rows.len(), "cva_mean": mean_rows.len(), "uncertainty": ue_rows.len() },
-            "selected_share": { "cva": round(cva_high), "uncertainty": round(ue_high) },
-            "changed_outside_conflict_set": { "cva": over(&op), "uncertainty": over(&ue) },
-            "cva_mean_classes": mean.report.classes.len(),
-            "max_mean_jaccard": round(jaccard),
-            "max_mean_correlation": round(correlation),
-            "cva_mean_outcome": outcome_json(&mean_outcome),
-        }),
+        data: json!({ "configurations": configurations }),
         figure: Some(Figure {
             name: "fig4_9".into(),
             title:
-                "Fig. 4.9: Option Classes with the CVA detector on Obstacle2D, lateral action a_x"
+                "Fig. 4.9: Option Classes with the CVA detector on Obstacle2D, lateral action a_x (thesis configuration, then default)"
                     .into(),
             columns: 3,
-            panels: op.panels(K, "conflict value")?,
+            panels: both_panels(&ops[0], &ops[1], K, "conflict value")?,
         }),
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }

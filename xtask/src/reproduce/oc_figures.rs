@@ -19,7 +19,7 @@ use concord_options::{
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
 
-use super::Check;
+use super::{Check, Configuration};
 
 /// Seed of the Option Class detector and of every cloned policy in these figures.
 pub const SEED: u64 = 1;
@@ -51,6 +51,22 @@ pub fn config(detector: Detector) -> OptionClassConfig {
 /// The default configuration with the split network on `training(quick)`.
 pub fn split_config(quick: bool) -> OptionClassConfig {
     config(Detector::SplitNet(training(quick)))
+}
+
+/// `configuration`'s settings with `detector` and [`SEED`].
+pub fn configured(configuration: Configuration, detector: Detector) -> OptionClassConfig {
+    match configuration {
+        Configuration::Thesis => OptionClassConfig {
+            detector,
+            ..OptionClassConfig::thesis(SEED)
+        },
+        Configuration::Default => config(detector),
+    }
+}
+
+/// `configuration`'s settings with the split network on `training(quick)`.
+pub fn split_configured(configuration: Configuration, quick: bool) -> OptionClassConfig {
+    configured(configuration, Detector::SplitNet(training(quick)))
 }
 
 /// A value computed once per process (and per `--quick` flag): figures that show the same
@@ -361,6 +377,9 @@ pub struct Operation {
     pub dirty: BcPolicy,
     /// Cloned from the corrected demonstrations.
     pub clean: BcPolicy,
+    /// The world's obstacle and goal, drawn over every state panel (none for a world
+    /// without one).
+    pub outline: Vec<Layer>,
 }
 
 impl Operation {
@@ -369,7 +388,18 @@ impl Operation {
         let run = SingleRun::new(spec, data, config)?;
         let dirty = clone_policy(&run.data)?;
         let clean = clone_policy(&run.cleaned.data)?;
-        Ok(Self { run, dirty, clean })
+        Ok(Self {
+            run,
+            dirty,
+            clean,
+            outline: Vec::new(),
+        })
+    }
+
+    /// The same operation with `outline` drawn over its state panels.
+    pub fn outlined(mut self, outline: Vec<Layer>) -> Self {
+        self.outline = outline;
+        self
     }
 
     /// Another pass over the same demonstrations with `config`. The dirty policy is this
@@ -381,6 +411,7 @@ impl Operation {
             run,
             dirty: self.dirty.clone(),
             clean,
+            outline: self.outline.clone(),
         })
     }
 
@@ -389,7 +420,16 @@ impl Operation {
     pub fn panels(&self, k: usize, score_label: &str) -> Result<Vec<Panel>, String> {
         let run = &self.run;
         let name = &run.data.action_names()[k];
-        Ok(vec![
+        let mut corrected = action_panel(
+            &format!("(e) corrected demonstrations, {name}"),
+            &run.cleaned.data,
+            k,
+        );
+        corrected.layers.push(changed_layer(
+            &run.data,
+            &changed_rows(&run.data, &run.cleaned.data, k),
+        ));
+        let mut panels = vec![
             action_panel(&format!("(a) demonstrations, {name}"), &run.data, k),
             prediction_panel(
                 &format!("(b) policy cloned from (a), {name}"),
@@ -410,11 +450,7 @@ impl Operation {
                 &run.data,
                 run.classes(k),
             ),
-            action_panel(
-                &format!("(e) corrected demonstrations, {name}"),
-                &run.cleaned.data,
-                k,
-            ),
+            corrected,
             prediction_panel(
                 &format!("(f) policy cloned from (e), {name}"),
                 &run.data,
@@ -422,8 +458,80 @@ impl Operation {
                 k,
                 GRID,
             )?,
-        ])
+        ];
+        for panel in &mut panels {
+            panel.layers.extend(self.outline.iter().cloned());
+        }
+        Ok(panels)
     }
+}
+
+/// The rows of `data` listed in `rows` as small black points over an after-panel: what the
+/// correction changed.
+pub fn changed_layer(data: &Dataset, rows: &[usize]) -> Layer {
+    let (x, y): (Vec<f64>, Vec<f64>) = rows
+        .iter()
+        .map(|&i| (data.states().get(i, 0), data.states().get(i, 1)))
+        .unzip();
+    points(
+        &format!("changed rows ({})", rows.len()),
+        &x,
+        &y,
+        Colour::Black,
+    )
+}
+
+/// An axis-aligned rectangle's outline.
+fn rectangle(label: &str, (x0, y0): (f64, f64), (x1, y1): (f64, f64), colour: Colour) -> Layer {
+    let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)];
+    Layer::Segments {
+        label: label.to_owned(),
+        from: corners.to_vec(),
+        to: corners.iter().cycle().skip(1).take(4).copied().collect(),
+        colour,
+    }
+}
+
+/// Obstacle2D's obstacle (black square) and goal line (green, along the top).
+pub fn obstacle_outline(env: &concord_envs::Obstacle2D) -> Vec<Layer> {
+    let c = env.config();
+    let ([cx, cy], h) = (c.obstacle_centre, c.obstacle_half_width);
+    vec![
+        rectangle(
+            "obstacle",
+            (cx - h, cy - h),
+            (cx + h, cy + h),
+            Colour::Black,
+        ),
+        Layer::Segments {
+            label: "goal (y >= goal)".into(),
+            from: vec![(0.0, c.goal_y)],
+            to: vec![(c.arena_size, c.goal_y)],
+            colour: Colour::Green,
+        },
+    ]
+}
+
+/// Reach3D's box (black) and goal sphere (green) projected on the `(x, y)` plane.
+pub fn reach_outline(env: &concord_envs::Reach3D) -> Vec<Layer> {
+    let c = env.config();
+    let ([bx, by, _], [hx, hy, _]) = (c.box_centre, c.box_half_extent);
+    let ([gx, gy, _], r) = (c.goal_centre, c.goal_radius);
+    let circle: Vec<(f64, f64)> = (0..=32)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 32.0;
+            (round(gx + r * a.cos()), round(gy + r * a.sin()))
+        })
+        .collect();
+    vec![
+        rectangle("box", (bx - hx, by - hy), (bx + hx, by + hy), Colour::Black),
+        Layer::Segments {
+            label: "goal".into(),
+            from: circle[..32].to_vec(),
+            to: circle[1..].to_vec(),
+            colour: Colour::Green,
+        },
+    ]
 }
 
 /// Grid points per side of a policy panel.
@@ -461,15 +569,47 @@ pub fn resolved_check(claim: impl Into<String>, dim: &DimensionOutcome) -> Check
 }
 
 static OBSTACLE_UE: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
+static OBSTACLE_UE_THESIS: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
 
-/// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1.
-pub fn obstacle_ue(quick: bool) -> Result<Arc<Operation>, String> {
-    cached(&OBSTACLE_UE, quick, || {
-        let env = obstacle()?;
-        Operation::new(
-            env.spec(),
-            benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
-            split_config(quick),
-        )
-    })
+/// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1 with
+/// `configuration`.
+pub fn obstacle_ue(quick: bool, configuration: Configuration) -> Result<Arc<Operation>, String> {
+    match configuration {
+        Configuration::Default => cached(&OBSTACLE_UE, quick, || {
+            let env = obstacle()?;
+            Ok(Operation::new(
+                env.spec(),
+                benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
+                split_config(quick),
+            )?
+            .outlined(obstacle_outline(&env)))
+        }),
+        Configuration::Thesis => cached(&OBSTACLE_UE_THESIS, quick, || {
+            let default = obstacle_ue(quick, Configuration::Default)?;
+            default.with_config(
+                obstacle()?.spec(),
+                split_configured(Configuration::Thesis, quick),
+            )
+        }),
+    }
+}
+
+/// The panels of both configurations' operations on dimension `k`: the data and the dirty
+/// policy once ((a), (b), shared), then (c)-(f) of the thesis configuration and of the
+/// default, each title naming its configuration.
+pub fn both_panels(
+    thesis: &Operation,
+    default: &Operation,
+    k: usize,
+    score_label: &str,
+) -> Result<Vec<Panel>, String> {
+    let mut panels = thesis.panels(k, score_label)?;
+    for p in &mut panels[2..] {
+        p.title = format!("thesis: {}", p.title);
+    }
+    for mut p in default.panels(k, score_label)?.into_iter().skip(2) {
+        p.title = format!("default: {}", p.title);
+        panels.push(p);
+    }
+    Ok(panels)
 }

@@ -4,9 +4,9 @@
 //!
 //! The conflicts are the thesis' CVA setting (`sigma = 0.1`, data normalised to `[0, 1]`
 //! per column): the mean of the whole matrix and the largest per-point maximum. Each dataset
-//! is cleaned twice with the split-network detector (seed 1): with the thesis' one label per
-//! class (`Replacement::Single`), on which the thesis' claims are checked, and with the
-//! default `OptionClassConfig` (`Replacement::Split`). The CVA scores every opposite pair
+//! is cleaned twice with the split-network detector (seed 1): with `OptionClassConfig::thesis`
+//! (fixed threshold, one label per class) and with the default `OptionClassConfig`
+//! (`Replacement::Split`), and the thesis' claims are checked on both. The CVA scores every opposite pair
 //! of nearby rows, diverging ones included, and Split keeps a left-going and a right-going
 //! part on either side of its cut: the pairs across the cut keep the maximum near 1 and a
 //! few per cent more of the mean than one label does.
@@ -18,12 +18,12 @@ use concord_conflict::{ConflictConfig, conflict_report};
 use concord_data::Dataset;
 use concord_data::progress::Silent;
 use concord_envs::{BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, DemonstratorConfig, generate_dataset};
-use concord_options::{OptionClassConfig, Replacement, option_classes};
+use concord_options::option_classes;
 use serde::Serialize;
 use serde_json::json;
 
 use super::oc_figures::{self, cached, obstacle, obstacle_ue, round};
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// One dataset's row of both tables: per action dimension, dirty and clean.
 #[derive(Clone, Serialize)]
@@ -32,10 +32,10 @@ pub(super) struct Row {
     pub rows: usize,
     /// Per action dimension.
     pub dirty: Vec<Cva>,
-    /// Per action dimension, cleaned with the default configuration (`Split`).
-    pub clean: Vec<Cva>,
-    /// Per action dimension, cleaned with one label per class (`Single`, the thesis).
-    pub clean_single: Vec<Cva>,
+    /// Per action dimension, cleaned with the default configuration.
+    pub clean_default: Vec<Cva>,
+    /// Per action dimension, cleaned with the thesis configuration.
+    pub clean_thesis: Vec<Cva>,
 }
 
 /// The CVA's dataset-level figures for one action dimension.
@@ -80,33 +80,30 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
         // Always the full detector schedule: with the quick one set 2's class spreads
         // over sidesteps far from the conflict, one label flips them, and the mean rises
         // (x1.39). Split's cut is not thrown by that.
-        let single_config = OptionClassConfig {
-            replacement: Replacement::Single,
-            ..oc_figures::split_config(false)
-        };
+        let thesis_config = oc_figures::split_configured(Configuration::Thesis, false);
         sets(quick)
             .iter()
             .map(|&set| {
                 let data = generate_dataset(&env, &mixed, BENCHMARK_TRAJECTORIES, set).map_err(|e| e.to_string())?;
                 // Set 1 with this configuration is the run of Figs. 4.6/4.7: reuse it.
                 let cleaned = if set == 1 {
-                    obstacle_ue(quick)?.run.cleaned.data.clone()
+                    obstacle_ue(quick, Configuration::Default)?.run.cleaned.data.clone()
                 } else {
                     option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?.data
                 };
-                let single = option_classes(&data, &single_config, &Silent).map_err(|e| e.to_string())?.data;
+                let thesis = option_classes(&data, &thesis_config, &Silent).map_err(|e| e.to_string())?.data;
                 let row = Row {
                     set,
                     rows: data.len(),
                     dirty: cva(&data)?,
-                    clean: cva(&cleaned)?,
-                    clean_single: cva(&single)?,
+                    clean_default: cva(&cleaned)?,
+                    clean_thesis: cva(&thesis)?,
                 };
                 eprintln!(
-                    "  set {set}: a_x mean {:.5} -> {:.5} (Single) / {:.5} (Split), max {:.5} -> {:.5} / {:.5}; a_y mean {:.5} -> {:.5} / {:.5}",
-                    row.dirty[0].mean, row.clean_single[0].mean, row.clean[0].mean,
-                    row.dirty[0].max, row.clean_single[0].max, row.clean[0].max,
-                    row.dirty[1].mean, row.clean_single[1].mean, row.clean[1].mean
+                    "  set {set}: a_x mean {:.5} -> {:.5} (thesis) / {:.5} (default), max {:.5} -> {:.5} / {:.5}; a_y mean {:.5} -> {:.5} / {:.5}",
+                    row.dirty[0].mean, row.clean_thesis[0].mean, row.clean_default[0].mean,
+                    row.dirty[0].max, row.clean_thesis[0].max, row.clean_default[0].max,
+                    row.dirty[1].mean, row.clean_thesis[1].mean, row.clean_default[1].mean
                 );
                 Ok(row)
             })
@@ -114,19 +111,17 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
     })
 }
 
-/// The table of one action dimension as JSON rows.
-pub(super) fn table(rows: &[Row], k: usize) -> serde_json::Value {
-    json!(
-        rows.iter()
-            .map(|r| json!({
-                "set": r.set,
-                "rows": r.rows,
-                "dirty": { "mean": r.dirty[k].mean, "max": r.dirty[k].max },
-                "clean_single": { "mean": r.clean_single[k].mean, "max": r.clean_single[k].max },
-                "clean": { "mean": r.clean[k].mean, "max": r.clean[k].max },
-            }))
-            .collect::<Vec<_>>()
-    )
+/// The table of one action dimension, per configuration, as JSON rows.
+pub(super) fn configurations(rows: &[Row], k: usize) -> serde_json::Value {
+    let of = |cleaning: Cleaning| {
+        json!({ "rows": rows.iter().map(|r| json!({
+            "set": r.set,
+            "rows": r.rows,
+            "dirty": { "mean": r.dirty[k].mean, "max": r.dirty[k].max },
+            "clean": { "mean": cleaning(r)[k].mean, "max": cleaning(r)[k].max },
+        })).collect::<Vec<_>>() })
+    };
+    json!({ "thesis": of(thesis), "default": of(default) })
 }
 
 /// What both tables record as their parameters.
@@ -136,9 +131,11 @@ pub(super) fn parameters(quick: bool) -> serde_json::Value {
         "dataset_seeds": sets(quick),
         "trajectories": BENCHMARK_TRAJECTORIES,
         "cva": "ConflictConfig::default(): sigma 0.1, exact, normalised to the data",
-        "option_classes": "split network, seed 1: clean_single with Replacement::Single (the thesis' rule), clean with OptionClassConfig::default() (Replacement::Split)",
-        "training": format!("{:?}", oc_figures::training(quick)),
-        "training_single": format!("{:?}", oc_figures::training(false)),
+        "option_classes": {
+            "thesis": "OptionClassConfig::thesis(1), split network",
+            "default": "OptionClassConfig::default(), split network, seed 1",
+        },
+        "training": { "default": format!("{:?}", oc_figures::training(quick)), "thesis": format!("{:?}", oc_figures::training(false)) },
     })
 }
 
@@ -160,15 +157,25 @@ pub(super) fn every_set(
 }
 
 /// Which cleaning of a row a measurement takes.
-type Cleaning = fn(&Row) -> &[Cva];
+pub(super) type Cleaning = fn(&Row) -> &[Cva];
 
-fn single(row: &Row) -> &[Cva] {
-    &row.clean_single
+fn thesis(row: &Row) -> &[Cva] {
+    &row.clean_thesis
 }
 
-fn split(row: &Row) -> &[Cva] {
-    &row.clean
+fn default(row: &Row) -> &[Cva] {
+    &row.clean_default
 }
+
+/// Both cleanings with their configuration.
+pub(super) const CLEANINGS: [(Configuration, Cleaning); 2] = [
+    (Configuration::Thesis, thesis),
+    (Configuration::Default, default),
+];
+
+/// The thesis' Table 4.1 (`a_x`): mean and max of the clean sets 1-3 (the dirty max is 1.0).
+const THESIS_CLEAN: &str =
+    "dirty mean 0.0043-0.0049, clean mean 0.0023-0.0028 (about half); max 1.0 -> 0.93-0.98";
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let rows = rows(options.quick)?;
@@ -186,31 +193,48 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             .count()
     };
     let (mean, max) = (|c: &Cva| c.mean, |c: &Cva| c.max);
-    let checks = vec![
-        every_set(
-            "one label per class (the thesis' rule): the clean datasets' mean conflict in a_x is lower than the dirty one's (the thesis saw about half; the ratio is measured)",
-            lower(single, mean),
-            ("clean_over_dirty", &ratios(single)),
-            "clean < dirty",
-        ),
-        every_set(
-            "one label per class: the maximum conflict in a_x also decreases (thesis: 1.0 -> 0.93-0.98)",
-            lower(single, max),
-            ("clean_max", &maxima(single)),
-            "clean max < dirty max",
-        ),
-        every_set(
-            "the default cleaning (Split) lowers the mean conflict in a_x too; its cut keeps diverging pairs, which the CVA also scores (the maximum is in the rows)",
-            lower(split, mean),
-            ("clean_over_dirty", &ratios(split)),
-            "clean < dirty",
-        ),
-    ];
+    let mut checks = Vec::new();
+    let mut recorded = Vec::new();
+    for (configuration, cleaning) in CLEANINGS {
+        checks.push(
+            every_set(
+                "the clean datasets' mean conflict in a_x is lower than the dirty one's",
+                lower(cleaning, mean),
+                ("clean_over_dirty", &ratios(cleaning)),
+                "clean < dirty",
+            )
+            .of(configuration)
+            .thesis(THESIS_CLEAN),
+        );
+        checks.push(
+            every_set(
+                "the maximum conflict in a_x also decreases",
+                lower(cleaning, max),
+                ("clean_max", &maxima(cleaning)),
+                "clean max < dirty max",
+            )
+            .of(configuration)
+            .thesis(THESIS_CLEAN),
+        );
+        recorded.push(Recorded::new(
+            format!(
+                "[{}] clean / dirty mean conflict in a_x per set (thesis: about 0.5)",
+                configuration.name()
+            ),
+            json!(ratios(cleaning)),
+            "the thesis gives no bar for \"about half\"; the ratio is shown, the decrease is checked",
+        ));
+    }
+    recorded.push(Recorded::new(
+        "dirty mean conflict in a_x per set (thesis: 0.0043-0.0049)",
+        json!(rows.iter().map(|r| r.dirty[0].mean).collect::<Vec<_>>()),
+        "a property of the generated data, not of the Option Class step (docs/reproduce.md explains the difference)",
+    ));
     Ok(Reproduced {
         parameters: parameters(options.quick),
-        data: json!({ "dimension": "a_x", "rows": table(&rows, 0) }),
+        data: json!({ "dimension": "a_x", "configurations": configurations(&rows, 0) }),
         figure: None,
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }
