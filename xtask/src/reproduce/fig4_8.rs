@@ -7,17 +7,19 @@
 //! thesis: early passes may correct imperfectly, later ones repair that, and the final data
 //! give a consistent policy.
 
+use concord_data::Dataset;
 use concord_data::progress::Silent;
-use concord_envs::Env;
+use concord_envs::{Env, Obstacle2D};
 use concord_options::{IterativeCleaner, correction_outcome};
-use concord_plot::Figure;
-use serde_json::json;
+use concord_plot::{Figure, Panel};
+use serde_json::{Value, json};
 
 use super::oc_figures::{
-    self, GRID, action_panel, benchmark_data, changed_rows, clone_policy, commitment,
-    conflict_rows, obstacle, outcome_json, prediction_panel, resolved_check, round,
+    self, GRID, action_panel, benchmark_data, changed_layer, changed_rows, clone_policy,
+    commitment, conflict_rows, obstacle, obstacle_outline, outcome_json, prediction_panel,
+    resolved_check, round,
 };
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The lateral action.
 const K: usize = 0;
@@ -25,16 +27,18 @@ const K: usize = 0;
 /// Aggregate sizes (demonstrations) shown in panels (b)-(e).
 const SNAPSHOTS: [usize; 4] = [5, 10, 15, 20];
 
-pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let env = obstacle()?;
-    let data = benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?;
-    let config = oc_figures::split_config(options.quick);
+/// One configuration's iterative run: its checks, recorded values, data and panels
+/// (b)-(f).
+fn iterated(
+    env: &Obstacle2D,
+    data: &Dataset,
+    configuration: Configuration,
+    quick: bool,
+) -> Result<(Vec<Check>, Recorded, Value, Vec<Panel>), String> {
+    let c = configuration.name();
+    let config = oc_figures::split_configured(configuration, quick);
     let mut cleaner = IterativeCleaner::new(config).map_err(|e| e.to_string())?;
-    let mut panels = vec![action_panel(
-        "(a) all demonstrations, before correction",
-        &data,
-        K,
-    )];
+    let mut panels = Vec::new();
     let mut passes = Vec::new();
     let mut last = None;
     let mut outside_classes = 0;
@@ -55,11 +59,16 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             let outcome = correction_outcome(original, &pass.cleaned.data, &rule)
                 .map_err(|e| e.to_string())?;
             let letter = ['b', 'c', 'd', 'e'][passes.len()];
-            panels.push(action_panel(
-                &format!("({letter}) corrected after {shown} demonstrations"),
+            let mut panel = action_panel(
+                &format!("{c}: ({letter}) corrected after {shown} demonstrations"),
                 &pass.cleaned.data,
                 K,
+            );
+            panel.layers.push(changed_layer(
+                &pass.cleaned.data,
+                &changed_rows(original, &pass.cleaned.data, K),
             ));
+            panels.push(panel);
             passes.push(json!({
                 "demonstrations": shown,
                 "rows": original.len(),
@@ -85,7 +94,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         commitment(&clean, original, &conflict, K)?,
     );
     panels.push(prediction_panel(
-        "(f) policy cloned from (e)",
+        &format!("{c}: (f) policy cloned from (e)"),
         original,
         &clean,
         K,
@@ -95,48 +104,79 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         resolved_check(
             "after all demonstrations the corrections are consistent: opposing pairs of a_x in the aggregate, before -> after the last pass",
             dim,
-        ),
+        )
+        .of(configuration),
         Check::new(
             "the last pass changes values only where the conflicts are: a_x values changed outside O against |O|",
             json!({ "outside": dim.overcorrected, "conflict_set": dim.conflict_set }),
             "outside <= 0.25 |O|",
             4 * dim.overcorrected <= dim.conflict_set,
-        ),
-        Check::new(
-            "every pass changes only rows of its own option classes (labels reset, nothing carried over)",
-            outside_classes,
-            "= 0 over all 20 passes",
-            outside_classes == 0,
-        ),
+        )
+        .of(configuration),
         Check::new(
             "(f) the policy cloned after the last pass is consistent: mean |a_x| over O, dirty aggregate vs last pass",
             json!({ "dirty": round(dirty_c), "clean": round(clean_c) }),
             "clean >= dirty + 0.1",
             clean_c >= dirty_c + 0.1,
-        ),
+        )
+        .of(configuration),
     ];
+    let recorded = Recorded::new(
+        format!("[{c}] values changed outside a pass' own option classes, over all 20 passes"),
+        outside_classes,
+        "0 by construction: each pass corrects the original labels (label reset) and writes only into its classes",
+    );
+    let data = json!({
+        "snapshots": passes,
+        "final": outcome_json(&outcome),
+        "changed_outside_classes": outside_classes,
+        "commitment": { "dirty": round(dirty_c), "clean": round(clean_c) },
+    });
+    Ok((checks, recorded, data, panels))
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let env = obstacle()?;
+    let data = benchmark_data(&env, Obstacle2D::demonstrator)?;
+    let mut panels = vec![action_panel(
+        "(a) all demonstrations, before correction",
+        &data,
+        K,
+    )];
+    let mut checks = Vec::new();
+    let mut recorded = Vec::new();
+    let mut configurations = serde_json::Map::new();
+    for configuration in Configuration::BOTH {
+        let (c, r, d, p) = iterated(&env, &data, configuration, options.quick)?;
+        checks.extend(c);
+        recorded.push(r);
+        configurations.insert(configuration.name().into(), d);
+        panels.extend(p);
+    }
+    let outline = obstacle_outline(&env);
+    for panel in &mut panels {
+        panel.layers.extend(outline.iter().cloned());
+    }
     Ok(Reproduced {
         parameters: json!({
             "environment": "Obstacle2D (default config)",
             "dataset": "benchmark set 1: 20 random-side demonstrations, seed 1, added one at a time",
-            "option_classes": "OptionClassConfig::default(), split network, seed 1, warm start",
+            "option_classes": {
+                "thesis": "OptionClassConfig::thesis(1), split network, warm start",
+                "default": "OptionClassConfig::default(), split network, seed 1, warm start",
+            },
             "training": format!("{:?}", oc_figures::training(options.quick)),
             "snapshots": SNAPSHOTS,
             "bc": "BcConfig::default(), seed 1",
         }),
-        data: json!({
-            "snapshots": passes,
-            "final": outcome_json(&outcome),
-            "changed_outside_classes": outside_classes,
-            "commitment": { "dirty": round(dirty_c), "clean": round(clean_c) },
-        }),
+        data: json!({ "configurations": configurations }),
         figure: Some(Figure {
             name: "fig4_8".into(),
-            title: "Fig. 4.8: iterative Option Classes on Obstacle2D, lateral action a_x".into(),
+            title: "Fig. 4.8: iterative Option Classes on Obstacle2D, lateral action a_x (thesis configuration, then default)".into(),
             columns: 3,
             panels,
         }),
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }

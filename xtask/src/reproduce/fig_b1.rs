@@ -24,13 +24,14 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use concord_options::{Cleaned, OptionClassConfig, PairRule, option_classes};
-use concord_plot::Figure;
+use concord_plot::{Figure, Layer, Panel};
 use serde_json::{Value, json};
 
 use super::oc_figures::{
-    self, action_panel, cached, conflict_rows, normalised_scores, round, score_scale, state_panel,
+    self, action_panel, cached, changed_layer, changed_rows, conflict_rows, normalised_scores,
+    round, score_scale, state_panel,
 };
-use super::{Check, Options, Reproduced};
+use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// The lateral action.
 pub(super) const K: usize = 0;
@@ -158,12 +159,46 @@ pub(super) fn repeated(
 }
 
 static AUTO: OnceLock<Mutex<HashMap<bool, Arc<Vec<Cleaned>>>>> = OnceLock::new();
+static THESIS: OnceLock<Mutex<HashMap<bool, Arc<Vec<Cleaned>>>>> = OnceLock::new();
 
-/// B.1's two passes with the automatic threshold (B.2 compares its first pass with them).
-pub(super) fn auto_passes(mm: &MultiModal, quick: bool) -> Result<Arc<Vec<Cleaned>>, String> {
-    cached(&AUTO, quick, || {
-        repeated(&mm.data, &oc_figures::split_config(quick), 2)
+/// B.1's two passes with `configuration`'s own threshold (B.2 compares its first pass with
+/// them).
+pub(super) fn own_passes(
+    mm: &MultiModal,
+    quick: bool,
+    configuration: Configuration,
+) -> Result<Arc<Vec<Cleaned>>, String> {
+    let cell = match configuration {
+        Configuration::Thesis => &THESIS,
+        Configuration::Default => &AUTO,
+    };
+    cached(cell, quick, || {
+        repeated(
+            &mm.data,
+            &oc_figures::split_configured(configuration, quick),
+            2,
+        )
     })
+}
+
+/// The three worlds' obstacles (black) and the goal line (green), for every panel.
+pub(super) fn outline() -> Result<Vec<Layer>, String> {
+    let mut layers = Vec::new();
+    for mode in &MODES {
+        let world = Obstacle2D::new(Obstacle2DConfig {
+            obstacle_centre: mode.centre,
+            obstacle_half_width: mode.half_width,
+            start_x: mode.start_x,
+            ..Obstacle2DConfig::default()
+        })
+        .map_err(|e| e.to_string())?;
+        let mut drawn = oc_figures::obstacle_outline(&world);
+        if !layers.is_empty() {
+            drawn.truncate(1);
+        }
+        layers.extend(drawn);
+    }
+    Ok(layers)
 }
 
 pub(super) fn parameters(quick: bool, threshold: &str, passes: usize) -> Value {
@@ -174,26 +209,111 @@ pub(super) fn parameters(quick: bool, threshold: &str, passes: usize) -> Value {
             "start_x": m.start_x, "left_and_right_each": m.per_side,
         })).collect::<Vec<_>>(),
         "seeds": "mode m: left-going demonstrations seed 1 + 2m, right-going 2 + 2m",
-        "option_classes": format!("OptionClassConfig::default(), split network, seed 1, threshold {threshold}"),
+        "option_classes": format!("OptionClassConfig::thesis(1) and OptionClassConfig::default() (seed 1), split network, threshold {threshold}"),
         "training": format!("{:?}", oc_figures::training(quick)),
         "passes": passes,
     })
 }
 
-pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let mm = multimodal()?;
-    let rule = concord_envs::conflict_rule(mm.env.spec(), &mm.data).map_err(|e| e.to_string())?;
-    let passes = auto_passes(&mm, options.quick)?;
+/// One configuration's two passes: checks, recorded values, data and panels (b)-(e).
+fn judged(
+    mm: &MultiModal,
+    rule: &PairRule,
+    configuration: Configuration,
+    quick: bool,
+) -> Result<(Vec<Check>, Vec<Recorded>, Value, Vec<Panel>), String> {
+    let c = configuration.name();
+    let passes = own_passes(mm, quick, configuration)?;
     // Pass 2 runs on pass 1's output, which has the same rows: both score maps are per row
     // of `mm.data`.
     let first_scores = normalised_scores(&passes[0], K);
     let second_scores = normalised_scores(&passes[1], K);
-    let before = pairs_per_mode(&mm, &mm.data, &rule)?;
     let after: Vec<Vec<usize>> = passes
         .iter()
-        .map(|p| pairs_per_mode(&mm, &p.data, &rule))
+        .map(|p| pairs_per_mode(mm, &p.data, rule))
         .collect::<Result<_, _>>()?;
-    // Where the first pass' uncertainty is: its mean over each mode's conflict rows.
+    let weaker_left: usize = after[0][1..].iter().sum();
+    let final_pairs: usize = after[1].iter().sum();
+    let single_pass = match configuration {
+        // The thesis' Appendix B: one pass with its fixed threshold fixes the dominant
+        // region and leaves the weaker ones.
+        Configuration::Thesis => Check::new(
+            "(c) one pass corrects the dominant centre but leaves weaker regions conflicting (Appendix B's failure): opposing pairs after pass 1, centre and the two weaker regions",
+            json!({ "centre": after[0][0], "weaker": weaker_left }),
+            "centre = 0 and weaker > 0",
+            after[0][0] == 0 && weaker_left > 0,
+        ),
+        // Concord's claim (SPEC §7, beyond the thesis): every region in one pass.
+        Configuration::Default => Check::new(
+            "(c) one pass corrects every region, the weaker ones included (Concord's claim beyond the thesis): opposing pairs after pass 1, all modes",
+            json!(after[0]),
+            "= 0 in every mode",
+            after[0].iter().all(|&p| p == 0),
+        ),
+    };
+    let checks = vec![
+        single_pass.of(configuration).thesis("B.1 (c): the weaker regions remain after the first pass"),
+        Check::new(
+            "(e) applied repeatedly, the algorithm corrects every region: opposing a_x pairs left after pass 2, all modes",
+            json!(after[1]),
+            "= 0 in every mode",
+            final_pairs == 0,
+        )
+        .of(configuration)
+        .thesis("B.1 (e): all regions corrected after the second pass"),
+    ];
+    let recorded = vec![Recorded::new(
+        format!("[{c}] a_x values changed by pass 2"),
+        passes[1].report.changed_in(K),
+        "shown to tell whether pass 2 had anything left to do",
+    )];
+    let mut after_1 = action_panel(&format!("{c}: (c) after pass 1"), &passes[0].data, K);
+    after_1.layers.push(changed_layer(
+        &mm.data,
+        &changed_rows(&mm.data, &passes[0].data, K),
+    ));
+    let mut after_2 = action_panel(&format!("{c}: (e) after pass 2"), &passes[1].data, K);
+    after_2.layers.push(changed_layer(
+        &mm.data,
+        &changed_rows(&passes[0].data, &passes[1].data, K),
+    ));
+    let panels = vec![
+        state_panel(
+            &format!("{c}: (b) uncertainty, pass 1"),
+            &mm.data,
+            "uncertainty",
+            &first_scores,
+            score_scale("normalised uncertainty"),
+        ),
+        after_1,
+        state_panel(
+            &format!("{c}: (d) uncertainty, pass 2 (on (c))"),
+            &mm.data,
+            "uncertainty",
+            &second_scores,
+            score_scale("normalised uncertainty"),
+        ),
+        after_2,
+    ];
+    let data = json!({
+        "pairs_after_each_pass": after,
+        "passes": passes.iter().map(|p| json!({
+            "classes": p.report.classes.len(),
+            "changed": p.report.changed_in(K),
+            "channel": p.report.channels[K],
+        })).collect::<Vec<_>>(),
+    });
+    Ok((checks, recorded, data, panels))
+}
+
+pub fn run(options: &Options) -> Result<Reproduced, String> {
+    let mm = multimodal()?;
+    let rule = concord_envs::conflict_rule(mm.env.spec(), &mm.data).map_err(|e| e.to_string())?;
+    let before = pairs_per_mode(&mm, &mm.data, &rule)?;
+    // Where the first pass' uncertainty is (the same detector and seed in both
+    // configurations): its mean over each mode's conflict rows.
+    let first = own_passes(&mm, options.quick, Configuration::Default)?;
+    let first_scores = normalised_scores(&first[0], K);
     let conflict = conflict_rows(&mm.data, &rule, K)?;
     let focus: Vec<f64> = (0..MODES.len())
         .map(|m| {
@@ -204,77 +324,49 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         })
         .collect();
     let centre_dominant = focus[0] > focus[1] && focus[0] > focus[2];
-    let every_mode_conflicts = before.iter().all(|&p| p > 0);
-    let final_pairs: usize = after[1].iter().sum();
     let names = mode_names();
-    let checks = vec![
-        Check::new(
-            "the dataset holds several conflict regions: opposing a_x pairs per mode (centre, left, right)",
-            json!(before),
-            "> 0 in every mode",
-            every_mode_conflicts,
-        ),
-        Check::new(
-            "(b) the first uncertainty is dominated by the central region: mean normalised score of each mode's conflicting rows (centre, left, right)",
-            json!(focus.iter().map(|&f| round(f)).collect::<Vec<_>>()),
-            "centre highest",
-            centre_dominant,
-        ),
-        Check::new(
-            "(c) the first pass eliminates the conflicts of the central region: its opposing pairs after pass 1",
-            after[0][0],
-            "= 0",
-            after[0][0] == 0,
-        ),
-        Check::new(
-            "(e) applied repeatedly, the algorithm corrects every region: opposing a_x pairs left after pass 2, all modes",
-            json!(after[1]),
-            "= 0 in every mode",
-            final_pairs == 0,
-        ),
-    ];
-    let panels = vec![
-        action_panel("(a) multi-modal demonstrations", &mm.data, K),
-        state_panel(
-            "(b) uncertainty, pass 1",
-            &mm.data,
-            "uncertainty",
-            &first_scores,
-            score_scale("normalised uncertainty"),
-        ),
-        action_panel("(c) after pass 1", &passes[0].data, K),
-        state_panel(
-            "(d) uncertainty, pass 2 (on (c))",
-            &mm.data,
-            "uncertainty",
-            &second_scores,
-            score_scale("normalised uncertainty"),
-        ),
-        action_panel("(e) after pass 2", &passes[1].data, K),
-    ];
+    let mut checks = vec![Check::new(
+        "(b) the first uncertainty is dominated by the central region: mean normalised score of each mode's conflicting rows (centre, left, right)",
+        json!(focus.iter().map(|&f| round(f)).collect::<Vec<_>>()),
+        "centre highest",
+        centre_dominant,
+    )];
+    let mut recorded = vec![Recorded::new(
+        "opposing a_x pairs per mode before any pass (centre, left, right)",
+        json!(before),
+        "> 0 by construction: every world records as many left- as right-going demonstrations from one narrow start interval",
+    )];
+    let mut panels = vec![action_panel("(a) multi-modal demonstrations", &mm.data, K)];
+    let mut configurations = serde_json::Map::new();
+    for configuration in Configuration::BOTH {
+        let (c, r, d, p) = judged(&mm, &rule, configuration, options.quick)?;
+        checks.extend(c);
+        recorded.extend(r);
+        configurations.insert(configuration.name().into(), d);
+        panels.extend(p);
+    }
+    let outline = outline()?;
+    for panel in &mut panels {
+        panel.layers.extend(outline.iter().cloned());
+    }
     Ok(Reproduced {
-        parameters: parameters(options.quick, "Auto (Otsu)", 2),
+        parameters: parameters(options.quick, "thesis: Fixed(0.5); default: Auto (Otsu)", 2),
         data: json!({
             "rows": mm.data.len(),
             "modes": names,
             "pairs_before": before,
-            "pairs_after_each_pass": after,
             "first_pass_focus": focus.iter().map(|&f| round(f)).collect::<Vec<_>>(),
-            "passes": passes.iter().map(|p| json!({
-                "classes": p.report.classes.len(),
-                "changed": p.report.changed_in(K),
-                "channel": p.report.channels[K],
-            })).collect::<Vec<_>>(),
+            "configurations": configurations,
         }),
         figure: Some(Figure {
             name: "figB_1".into(),
             title:
-                "Fig. B.1: Option Classes applied repeatedly to multi-modal Obstacle2D data, a_x"
+                "Fig. B.1: Option Classes applied repeatedly to multi-modal Obstacle2D data, a_x (thesis configuration, then default)"
                     .into(),
             columns: 3,
             panels,
         }),
         checks,
-        recorded: Vec::new(),
+        recorded,
     })
 }
