@@ -2,11 +2,13 @@
 //! budgets of `cargo xtask reproduce` (docs/reproduce.md).
 //!
 //! ```text
-//! cargo run --release -p concord-envs --example budget_sweep -- bc EPOCHS...
+//! cargo run --release -p concord-envs --example budget_sweep -- bc|bc-tuning EPOCHS...
 //! cargo run --release -p concord-envs --example budget_sweep -- hgdagger EPOCHS DEMOS KIND [SEEDS]
 //! ```
 //!
-//! `bc`: for every budget, behavioural cloning on each Obstacle2D benchmark dataset, dirty
+//! `bc`: for every budget, behavioural cloning on each Obstacle2D benchmark dataset (`bc`:
+//! the benchmark seeds 1-5 Table 4.3 is judged on; `bc-tuning`: seeds 6-10, on which its
+//! budget is chosen), dirty
 //! and after the Option Class step, 25 rollouts each; one line per budget with
 //! `dirty->cleaned (dirty reward/cleaned reward)` per dataset. `hgdagger`: HG-DAgger with
 //! `DEMOS` initial demonstrations and `EPOCHS`-epoch clones, without and with the Option
@@ -28,7 +30,7 @@ use concord_options::{OptionClassConfig, option_classes};
 /// Every agent faces the same 25 starts, as in the reproduction.
 const EVALUATION_SEED: u64 = 100;
 
-const USAGE: &str = "usage: budget_sweep bc EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS continuous|discrete [SEEDS]";
+const USAGE: &str = "usage: budget_sweep bc|bc-tuning EPOCHS... | budget_sweep hgdagger EPOCHS DEMOS continuous|discrete [SEEDS]";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -49,9 +51,14 @@ fn main() -> ExitCode {
 fn run(args: &[String]) -> Option<Result<(), Box<dyn std::error::Error>>> {
     let number = |i: usize| args.get(i).and_then(|a| a.parse::<usize>().ok());
     match args.first().map(String::as_str)? {
-        "bc" => {
+        "bc" | "bc-tuning" => {
             let epochs: Vec<usize> = (1..args.len()).map(number).collect::<Option<_>>()?;
-            (!epochs.is_empty()).then(|| bc_sweep(&epochs))
+            let seeds = if args[0] == "bc" {
+                BENCHMARK_SEEDS
+            } else {
+                TUNING_SEEDS
+            };
+            (!epochs.is_empty()).then(|| bc_sweep(&epochs, &seeds))
         }
         "hgdagger" if args.len() <= 5 => {
             let kind = match args.get(3)?.as_str() {
@@ -70,11 +77,14 @@ fn run(args: &[String]) -> Option<Result<(), Box<dyn std::error::Error>>> {
     }
 }
 
-fn bc_sweep(budgets: &[usize]) -> Result<(), Box<dyn std::error::Error>> {
+/// The datasets budgets are chosen on (Table 4.3's are judged on [`BENCHMARK_SEEDS`]).
+const TUNING_SEEDS: [u64; 5] = [6, 7, 8, 9, 10];
+
+fn bc_sweep(budgets: &[usize], seeds: &[u64]) -> Result<(), Box<dyn std::error::Error>> {
     let env = Obstacle2D::new(Obstacle2DConfig::default())?;
     let demonstrator = env.demonstrator(DemonstratorConfig::default())?;
     let mut sets = Vec::new();
-    for seed in BENCHMARK_SEEDS {
+    for &seed in seeds {
         let dirty = generate_dataset(&env, &demonstrator, BENCHMARK_TRAJECTORIES, seed)?;
         let config = OptionClassConfig {
             seed,
