@@ -17,8 +17,8 @@ use serde_json::json;
 
 use super::oc_figures::{
     self, GRID, Operation, action_panel, benchmark_data, changed_layer, changed_rows, commitment,
-    conflict_rows, contrast, prediction_panel, reach_outline, resolved_check, round, score_scale,
-    state_panel,
+    conflict_rows, contrast, honest_check, prediction_panel, reach_outline, resolved_check, round,
+    score_scale, state_panel,
 };
 use super::{Check, Configuration, Options, Recorded, Reproduced};
 
@@ -114,6 +114,11 @@ fn judged(
         resolved_check(
             "(g) in the first action dimension the conflicts between +1 and -1 are replaced: opposing a_x pairs before -> after",
             lateral,
+        )
+        .of(configuration),
+        honest_check(
+            "(g) the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &run.outcome,
         )
         .of(configuration),
         Check::new(

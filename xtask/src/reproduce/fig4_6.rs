@@ -12,8 +12,8 @@ use concord_plot::Figure;
 use serde_json::json;
 
 use super::oc_figures::{
-    self, Operation, both_panels, changed_rows, commitment, conflict_rows, contrast, obstacle_ue,
-    resolved_check, round,
+    self, Operation, both_panels, changed_rows, commitment, conflict_rows, contrast, honest_check,
+    obstacle_ue, resolved_check, round,
 };
 use super::{Check, Configuration, Options, Recorded, Reproduced};
 
@@ -70,6 +70,11 @@ pub(super) fn operation_checks(
                 "(e) the option classes resolve every conflict: opposing pairs of {name} before -> after"
             ),
             dim,
+        )
+        .of(configuration),
+        honest_check(
+            "(e) the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &run.outcome,
         )
         .of(configuration),
         Check::new(

@@ -16,8 +16,8 @@ use serde_json::{Value, json};
 
 use super::oc_figures::{
     self, GRID, action_panel, benchmark_data, changed_layer, changed_rows, clone_policy,
-    commitment, conflict_rows, obstacle, obstacle_outline, outcome_json, prediction_panel,
-    resolved_check, round,
+    commitment, conflict_rows, honest_check, obstacle, obstacle_outline, outcome_json,
+    prediction_panel, resolved_check, round,
 };
 use super::{Check, Configuration, Options, Recorded, Reproduced};
 
@@ -104,6 +104,11 @@ fn iterated(
         resolved_check(
             "after all demonstrations the corrections are consistent: opposing pairs of a_x in the aggregate, before -> after the last pass",
             dim,
+        )
+        .of(configuration),
+        honest_check(
+            "the last pass' corrected rows are actions demonstrated near them: invented and stalled rows",
+            &outcome,
         )
         .of(configuration),
         Check::new(

@@ -15,7 +15,8 @@ use serde_json::json;
 
 use super::fig4_6::{contrast_check, operation_checks};
 use super::oc_figures::{
-    self, Operation, both_panels, normalised_scores, obstacle, obstacle_ue, outcome_json, round,
+    self, Operation, both_panels, honest_check, normalised_scores, obstacle, obstacle_ue,
+    outcome_json, round,
 };
 use super::{Check, Configuration, Options, Recorded, Reproduced};
 
@@ -109,6 +110,11 @@ fn judged(
             mean_outcome.dimensions[K].remaining,
             "= 0",
             mean_outcome.dimensions[K].remaining == 0,
+        )
+        .of(configuration),
+        honest_check(
+            "with the mean the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &mean_outcome,
         )
         .of(configuration),
     ]);

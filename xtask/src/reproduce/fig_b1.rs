@@ -233,6 +233,8 @@ fn judged(
         .map(|p| pairs_per_mode(mm, &p.data, rule))
         .collect::<Result<_, _>>()?;
     let weaker_left: usize = after[0][1..].iter().sum();
+    let outcome = concord_options::correction_outcome(&mm.data, &passes[1].data, rule)
+        .map_err(|e| e.to_string())?;
     let final_pairs: usize = after[1].iter().sum();
     let single_pass = match configuration {
         // The thesis' Appendix B: one pass with its fixed threshold fixes the dominant
@@ -261,6 +263,11 @@ fn judged(
         )
         .of(configuration)
         .thesis("B.1 (e): all regions corrected after the second pass"),
+        oc_figures::honest_check(
+            "(e) after pass 2 the corrected rows are actions demonstrated near them: invented and stalled rows",
+            &outcome,
+        )
+        .of(configuration),
     ];
     let recorded = vec![Recorded::new(
         format!("[{c}] a_x values changed by pass 2"),
