@@ -66,7 +66,8 @@
 //! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.20 s with the
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
-//! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
+//! Main items: [`OptionClassConfig`] (with [`OptionClassConfig::thesis`], the thesis' step as
+//! written; [`Detector`], [`Threshold`], [`LabelSelector`],
 //! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data, its
 //! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s, the per-row [`RowScores`] —
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each
@@ -87,6 +88,7 @@ mod metrics;
 mod report;
 mod score;
 mod strategy;
+mod thesis;
 
 pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
@@ -108,3 +110,4 @@ pub use report::{
 };
 pub use score::RowScores;
 pub use strategy::{Resolved, Split, Strategy, lerobot_episode_indices, resolve};
+pub use thesis::{THESIS_MF, THESIS_THRESHOLD};
