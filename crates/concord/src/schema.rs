@@ -1,0 +1,307 @@
+//! The published output schemas: types of their own, converted from the library types, so
+//! a refactor inside a library crate can never rename a key of a published file. Each JSON
+//! document carries `schema_version`; keys may be added within a version, never removed or
+//! renamed (that takes a new version). Pinned by golden-file tests
+//! (`crates/concord/tests/schemas.rs`).
+//!
+//! | file | type | version |
+//! |---|---|---|
+//! | `<out>.report.json` of `concord clean` | [`Report`] | [`REPORT_VERSION`] |
+//! | `<out>.changes.csv` of `concord clean` | [`write_changes_csv`] | header `row,trajectory,dimension,old,new,cluster` |
+
+use std::io::Write;
+
+use concord_options::{ChannelSummary, CorrectionReport, LabelReason, OptionClass};
+use serde::Serialize;
+
+use crate::CleanParams;
+
+/// Version of [`Report`].
+pub const REPORT_VERSION: u32 = 1;
+
+/// `report.json`: what one cleaning found and changed, and the parameters that reproduce it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// [`REPORT_VERSION`].
+    pub schema_version: u32,
+    /// Rows of the dataset.
+    pub rows: usize,
+    /// The detector that scored the rows.
+    pub detector: String,
+    /// Mean nearest-neighbour distance of the normalised states.
+    pub mean_nn_distance: f64,
+    /// DBSCAN's radius.
+    pub eps: f64,
+    /// One entry per channel (an action column, or a joint action).
+    pub channels: Vec<Channel>,
+    /// The option classes, numbered from 0.
+    pub classes: Vec<Class>,
+    /// Every changed value.
+    pub changes: Vec<Change>,
+    /// The parameters, whole: `CleanParams` read from here reproduce this report.
+    pub config: CleanParams,
+}
+
+/// One channel of [`Report::channels`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Channel {
+    /// Its action columns.
+    pub dimensions: Vec<String>,
+    /// The threshold on normalised scores (`null` when nothing stood out).
+    pub threshold: Option<f64>,
+    /// Rows at or above the threshold.
+    pub selected: usize,
+    /// Rows added by hysteresis.
+    pub hysteresis_added: usize,
+    /// DBSCAN clusters.
+    pub clusters: usize,
+    /// Clusters that are option classes.
+    pub classes: usize,
+    /// Values changed.
+    pub changed: usize,
+}
+
+/// One option class of [`Report::classes`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Class {
+    /// Its number.
+    pub id: usize,
+    /// The action columns it labels.
+    pub dimensions: Vec<String>,
+    /// Positions of its rows in the dataset.
+    pub rows: Vec<usize>,
+    /// Row ids (input file rows) of the same rows.
+    pub original_rows: Vec<usize>,
+    /// Its trajectories, ascending.
+    pub trajectories: Vec<u32>,
+    /// Rows that joined by fringe growth.
+    pub fringe_rows: usize,
+    /// Per dimension, the histogram of the actions before correction.
+    pub histogram: Vec<Vec<Bin>>,
+    /// The label, one value per dimension.
+    pub label: Vec<f64>,
+    /// The alternative the label replaced.
+    pub rejected: Option<Vec<f64>>,
+    /// Why this label.
+    pub reason: Reason,
+    /// Minimum, mean and maximum normalised score of the cluster's rows.
+    pub scores: Stats,
+}
+
+/// A histogram bin `[low, high)`; `low == high` for a discrete level.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Bin {
+    /// Lower edge (or the level).
+    pub low: f64,
+    /// Upper edge (or the level).
+    pub high: f64,
+    /// Values in the bin.
+    pub count: usize,
+}
+
+/// Minimum, mean and maximum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    /// Lowest.
+    pub min: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Highest.
+    pub max: f64,
+}
+
+/// Why a class got its label, tagged by `rule`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "rule", rename_all = "snake_case")]
+pub enum Reason {
+    /// The most frequent value.
+    Frequency {
+        /// Rows with the label.
+        count: usize,
+        /// Rows in the class.
+        total: usize,
+    },
+    /// Drawn by frequency.
+    Proportional {
+        /// Its chance.
+        probability: f64,
+    },
+    /// The highest kernel-density peak.
+    KdePeak {
+        /// The label's density.
+        height: f64,
+        /// Bandwidth in action units.
+        bandwidth: f64,
+        /// Every peak `(location, height)`, highest first.
+        peaks: Vec<(f64, f64)>,
+    },
+    /// The least uncertain candidate action row.
+    LeastUncertain {
+        /// Its mean normalised score.
+        uncertainty: f64,
+        /// Rows carrying it.
+        count: usize,
+    },
+}
+
+/// One changed value.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Change {
+    /// Position in the dataset.
+    pub row: usize,
+    /// Row id (input file row).
+    pub original_row: usize,
+    /// Trajectory.
+    pub trajectory: u32,
+    /// Action column index.
+    pub dimension: usize,
+    /// Action column name.
+    pub name: String,
+    /// Value before.
+    pub old: f64,
+    /// Value after.
+    pub new: f64,
+    /// The option class that changed it.
+    pub class: usize,
+}
+
+impl Report {
+    /// The view of `report`, recording `params`.
+    pub fn new(report: &CorrectionReport, params: &CleanParams) -> Self {
+        Self {
+            schema_version: REPORT_VERSION,
+            rows: report.rows,
+            detector: report.detector.clone(),
+            mean_nn_distance: report.mean_nn_distance,
+            eps: report.eps,
+            channels: report.channels.iter().map(Channel::from).collect(),
+            classes: report.classes.iter().map(Class::from).collect(),
+            changes: report.changes.iter().map(Change::from).collect(),
+            config: params.clone(),
+        }
+    }
+
+    /// Pretty JSON (what `concord clean` writes, without a final newline).
+    pub fn to_json(&self) -> String {
+        // Only finite numbers, strings and plain containers.
+        serde_json::to_string_pretty(self).expect("a report serialises")
+    }
+}
+
+impl From<&ChannelSummary> for Channel {
+    fn from(c: &ChannelSummary) -> Self {
+        Self {
+            dimensions: c.dimensions.clone(),
+            threshold: c.threshold,
+            selected: c.selected,
+            hysteresis_added: c.hysteresis_added,
+            clusters: c.clusters,
+            classes: c.classes,
+            changed: c.changed,
+        }
+    }
+}
+
+impl From<&OptionClass> for Class {
+    fn from(c: &OptionClass) -> Self {
+        Self {
+            id: c.id,
+            dimensions: c.dimensions.clone(),
+            rows: c.rows.clone(),
+            original_rows: c.original_rows.clone(),
+            trajectories: c.trajectories.clone(),
+            fringe_rows: c.fringe_rows,
+            histogram: c
+                .histogram
+                .iter()
+                .map(|bins| {
+                    bins.iter()
+                        .map(|b| Bin {
+                            low: b.low,
+                            high: b.high,
+                            count: b.count,
+                        })
+                        .collect()
+                })
+                .collect(),
+            label: c.label.clone(),
+            rejected: c.rejected.clone(),
+            reason: Reason::from(&c.reason),
+            scores: Stats {
+                min: c.scores.min,
+                mean: c.scores.mean,
+                max: c.scores.max,
+            },
+        }
+    }
+}
+
+impl From<&LabelReason> for Reason {
+    fn from(r: &LabelReason) -> Self {
+        match r {
+            LabelReason::Frequency { count, total } => Reason::Frequency {
+                count: *count,
+                total: *total,
+            },
+            LabelReason::Proportional { probability } => Reason::Proportional {
+                probability: *probability,
+            },
+            LabelReason::KdePeak {
+                height,
+                bandwidth,
+                peaks,
+            } => Reason::KdePeak {
+                height: *height,
+                bandwidth: *bandwidth,
+                peaks: peaks.clone(),
+            },
+            LabelReason::LeastUncertain { uncertainty, count } => Reason::LeastUncertain {
+                uncertainty: *uncertainty,
+                count: *count,
+            },
+        }
+    }
+}
+
+impl From<&concord_options::Change> for Change {
+    fn from(c: &concord_options::Change) -> Self {
+        Self {
+            row: c.row,
+            original_row: c.original_row,
+            trajectory: c.trajectory,
+            dimension: c.dimension,
+            name: c.name.clone(),
+            old: c.old,
+            new: c.new,
+            class: c.class,
+        }
+    }
+}
+
+/// `changes.csv`: header `row,trajectory,dimension,old,new,cluster`, one line per changed
+/// value; `row` is the row id (the input file's 0-based data row), `dimension` the action
+/// column's name, `cluster` the option class.
+pub fn write_changes_csv(report: &CorrectionReport, out: &mut impl Write) -> std::io::Result<()> {
+    writeln!(out, "row,trajectory,dimension,old,new,cluster")?;
+    for c in &report.changes {
+        writeln!(
+            out,
+            "{},{},{},{},{},{}",
+            c.original_row,
+            c.trajectory,
+            csv_field(&c.name),
+            c.old,
+            c.new,
+            c.class
+        )?;
+    }
+    Ok(())
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
+}
