@@ -46,6 +46,7 @@ mod conflict;
 mod error;
 mod params;
 pub mod schema;
+mod table;
 
 pub use audit::Audit;
 pub use clean::{Cleaning, Pass, RowConflicts, Session};
@@ -54,6 +55,7 @@ pub use error::{ConfigError, Error};
 pub use params::{
     CONSENSUS_SEEDS, CleanParams, Cleaner, DetectorKind, ReplacementKind, Selection, training,
 };
+pub use table::Table;
 
 /// The library types a [`Cleaning`] and an [`Audit`] hold.
 pub use concord_conflict::ConflictReport;
@@ -62,6 +64,8 @@ pub use concord_data::io::{Columns, OptionalColumn, ReadOptions, read, write};
 /// Progress sinks: implement [`Progress`] for a bar; [`Silent`] reports nothing.
 pub use concord_data::progress::{Progress, Silent};
 /// The dataset model and its pieces.
-pub use concord_data::{ActionDim, ActionSpace, DataError, Dataset, DatasetBuilder, Matrix};
+pub use concord_data::{
+    ActionDim, ActionSpace, DataError, Dataset, DatasetBuilder, Inference, Matrix,
+};
 pub use concord_options::{CorrectionReport, RowScores};
 pub use concord_uncertainty::Prediction;

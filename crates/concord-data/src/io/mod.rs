@@ -62,6 +62,7 @@ mod select;
 use std::path::{Path, PathBuf};
 
 pub use self::atomic::{ensure_not_input, write_with};
+pub use self::select::steps_within;
 use crate::{ActionDim, DataError, Dataset, Inference};
 
 /// Which columns play a role.

@@ -209,8 +209,9 @@ pub(super) fn assemble(
     })
 }
 
-/// Each row's position within its own trajectory.
-fn steps_within(trajectory: &[u32]) -> Vec<u32> {
+/// Each row's position within its own trajectory (the steps of a file without a step
+/// column).
+pub fn steps_within(trajectory: &[u32]) -> Vec<u32> {
     let mut next: HashMap<u32, u32> = HashMap::new();
     trajectory
         .iter()

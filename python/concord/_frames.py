@@ -1,0 +1,254 @@
+"""Tables in and out: pandas, polars, pyarrow and dicts of numpy arrays.
+
+Everything here converts; nothing computes. Inputs become float64 arrays handed to the Rust
+core, and results come back as the caller's kind of table.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ._concord import InputError
+
+# The default roles of columns, as `concord` on the command line picks them.
+TRAJECTORY_NAMES = ("trajectory", "traj", "episode", "demo")
+STEP_NAMES = ("step", "t", "timestep")
+U32_MAX = 2**32 - 1
+
+
+def kind_of(data: Any) -> str:
+    """'pandas', 'polars', 'pyarrow' or 'dict'; a TypeError for anything else."""
+    module = type(data).__module__.split(".")[0]
+    name = type(data).__name__
+    if module == "pandas" and name == "DataFrame":
+        return "pandas"
+    if module == "polars" and name == "DataFrame":
+        return "polars"
+    if module == "pyarrow" and name == "Table":
+        return "pyarrow"
+    if isinstance(data, Mapping):
+        return "dict"
+    raise TypeError(
+        "data must be a pandas.DataFrame, a polars.DataFrame, a pyarrow.Table or a dict of "
+        f"arrays, not {type(data).__module__}.{name}"
+    )
+
+
+def column_names(data: Any, kind: str) -> list[str]:
+    if kind == "pandas":
+        return [str(c) for c in data.columns]
+    if kind in ("polars", "pyarrow"):
+        return list(data.column_names) if kind == "pyarrow" else list(data.columns)
+    return [str(c) for c in data.keys()]
+
+
+def raw_column(data: Any, kind: str, name: str) -> np.ndarray:
+    """One column as a numpy array (no copy where the library allows it)."""
+    if kind == "pandas":
+        column = data[name]
+        if column.isna().any() and column.dtype.kind not in "fc":
+            row = int(np.flatnonzero(column.isna().to_numpy())[0])
+            raise InputError(f"column '{name}', row {row}: a missing value")
+        return column.to_numpy()
+    if kind == "polars":
+        column = data.get_column(name)
+        if column.null_count() > 0:
+            row = int(np.flatnonzero(column.is_null().to_numpy())[0])
+            raise InputError(f"column '{name}', row {row}: a missing value")
+        return column.to_numpy()
+    if kind == "pyarrow":
+        column = data.column(name)
+        if column.null_count > 0:
+            mask = column.is_null().to_numpy(zero_copy_only=False)
+            raise InputError(f"column '{name}', row {int(np.flatnonzero(mask)[0])}: a missing value")
+        return column.to_numpy()
+    return np.asarray(data[name])
+
+
+def float_column(data: Any, kind: str, name: str) -> np.ndarray:
+    values = raw_column(data, kind, name)
+    if values.ndim != 1:
+        raise InputError(f"column '{name}': expected one value per row, got shape {values.shape}")
+    if values.dtype.kind not in "fiub":
+        raise InputError(f"column '{name}': dtype {values.dtype} is not numeric")
+    return values.astype(np.float64, copy=False)
+
+
+def index_column(data: Any, kind: str, name: str) -> np.ndarray:
+    """An episode or step column: non-negative integers below 2^32, as uint32."""
+    values = raw_column(data, kind, name)
+    if values.dtype.kind not in "fiu":
+        raise InputError(f"column '{name}': dtype {values.dtype} is not an integer")
+    if values.dtype.kind == "f":
+        bad = ~np.isfinite(values) | (values != np.round(values))
+    else:
+        bad = np.zeros(len(values), dtype=bool)
+    bad |= (values < 0) | (values > U32_MAX)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(f"column '{name}', row {row}: {values[row]!r} is not a non-negative integer")
+    return values.astype(np.uint32)
+
+
+def pick(names: list[str], wanted: str | Sequence[str] | None, role: str) -> list[str] | None:
+    """Columns asked for: names, or a prefix ending in '*'; None when not given."""
+    if wanted is None:
+        return None
+    if isinstance(wanted, str):
+        if wanted.endswith("*"):
+            found = [n for n in names if n.startswith(wanted[:-1])]
+            if not found:
+                raise InputError(f"no {role} column starts with '{wanted[:-1]}'; available: {', '.join(names)}")
+            return found
+        wanted = [w.strip() for w in wanted.split(",")]
+    missing = [w for w in wanted if w not in names]
+    if missing:
+        raise InputError(f"unknown column '{missing[0]}'; available: {', '.join(names)}")
+    return list(wanted)
+
+
+def optional(names: list[str], wanted: str | None | bool, defaults: Sequence[str]) -> str | None:
+    """The episode or step column: named, False for none, None for the conventional name."""
+    if wanted is False:
+        return None
+    if wanted is None:
+        return next((n for n in names if n in defaults), None)
+    if wanted not in names:
+        raise InputError(f"unknown column '{wanted}'; available: {', '.join(names)}")
+    return wanted
+
+
+class Layout:
+    """Which columns of a table are states, actions, episode and step."""
+
+    def __init__(self, data: Any, states=None, actions=None, episode=None, step=None):
+        self.kind = kind_of(data)
+        names = column_names(data, self.kind)
+        self.episode = optional(names, episode, TRAJECTORY_NAMES)
+        self.step = optional(names, step, STEP_NAMES)
+        meta = {self.episode, self.step}
+        action_names = pick(names, actions, "action")
+        if action_names is None:
+            action_names = [n for n in names if n.startswith(("action", "a_")) and n not in meta]
+            if not action_names:
+                action_names = [names[-1]] if names and names[-1] not in meta else []
+        state_names = pick(names, states, "state")
+        if state_names is None:
+            state_names = [n for n in names if n not in meta and n not in action_names]
+        if not state_names:
+            raise InputError("no state columns (name them with states=...)")
+        if not action_names:
+            raise InputError("no action columns (name them with actions=...)")
+        self.states = state_names
+        self.actions = action_names
+
+    def arrays(self, data: Any) -> dict:
+        """What the Rust core takes: C-contiguous float64 matrices, names, uint32 ids."""
+
+        def matrix(cols):
+            return np.ascontiguousarray(
+                np.column_stack([float_column(data, self.kind, c) for c in cols]), dtype=np.float64
+            )
+
+        return {
+            "states": matrix(self.states),
+            "actions": matrix(self.actions),
+            "state_names": list(self.states),
+            "action_names": list(self.actions),
+            "trajectory": None if self.episode is None else index_column(data, self.kind, self.episode),
+            "step": None if self.step is None else index_column(data, self.kind, self.step),
+        }
+
+
+def with_columns(data: Any, kind: str, replace: dict[str, np.ndarray]) -> Any:
+    """A copy of `data` with the named columns' values replaced, in each column's dtype
+    when the new values fit it (a discrete action column of integers stays integers)."""
+
+    def cast(old_dtype, values):
+        if old_dtype.kind in "iu" and np.all(values == np.round(values)):
+            return values.astype(old_dtype)
+        return values
+
+    if kind == "pandas":
+        out = data.copy()
+        for name, values in replace.items():
+            out[name] = cast(out[name].dtype, values)
+        return out
+    if kind == "polars":
+        import polars as pl
+
+        series = []
+        for name, values in replace.items():
+            old = data.get_column(name)
+            new = pl.Series(name, values)
+            if old.dtype.is_integer() and np.all(values == np.round(values)):
+                new = new.cast(old.dtype)
+            series.append(new)
+        return data.with_columns(series)
+    if kind == "pyarrow":
+        import pyarrow as pa
+
+        out = data
+        for name, values in replace.items():
+            i = out.column_names.index(name)
+            old_type = out.schema.field(i).type
+            new = pa.array(values)
+            if pa.types.is_integer(old_type) and np.all(values == np.round(values)):
+                new = new.cast(old_type)
+            out = out.set_column(i, name, new)
+        return out
+    out = {k: np.asarray(v) for k, v in data.items()}
+    for name, values in replace.items():
+        out[name] = cast(out[name].dtype, values)
+    return out
+
+
+def frame(columns: dict[str, Any], kind: str) -> Any:
+    """A table of `kind` from named columns; `None` entries of a list are missing values."""
+    if kind == "pandas":
+        import pandas as pd
+
+        return pd.DataFrame({k: _pandas_column(v) for k, v in columns.items()})
+    if kind == "polars":
+        import polars as pl
+
+        return pl.DataFrame({k: (v if isinstance(v, list) else pl.Series(k, v)) for k, v in columns.items()})
+    if kind == "pyarrow":
+        import pyarrow as pa
+
+        return pa.table({k: pa.array(v) for k, v in columns.items()})
+    return {k: _dict_column(v) for k, v in columns.items()}
+
+
+def _pandas_column(values):
+    import pandas as pd
+
+    if isinstance(values, list) and any(v is None for v in values):
+        return pd.array(values, dtype="Int64")
+    return values
+
+
+def _dict_column(values):
+    # A dict of numpy arrays has no missing integers: missing classes become -1.
+    if isinstance(values, list):
+        return np.array([-1 if v is None else v for v in values], dtype=np.int64)
+    return np.asarray(values)
+
+
+def concat(parts: list, kind: str) -> Any:
+    """Tables of one kind stacked row-wise."""
+    if kind == "pandas":
+        import pandas as pd
+
+        return pd.concat(parts, ignore_index=True)
+    if kind == "polars":
+        import polars as pl
+
+        return pl.concat(parts)
+    if kind == "pyarrow":
+        import pyarrow as pa
+
+        return pa.concat_tables(parts)
+    return {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in parts[0]}

@@ -1,0 +1,285 @@
+"""The Python package: inputs of every kind, the CLI's results, errors, the GIL.
+
+The CLI binary comes from CONCORD_BIN (set by `cargo xtask test`), else target/debug or
+target/release of this checkout.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import polars as pl
+import pyarrow as pa
+import pytest
+
+import concord
+
+ROOT = Path(__file__).resolve().parents[2]
+OBSTACLE = ROOT / "fixtures" / "obstacle2d_demos.csv"
+TWOGOAL = ROOT / "fixtures" / "twogoal1d_demos.csv"
+# Fast settings: the CVA detector trains no network.
+FAST = dict(detector="cva", seed=3)
+
+
+def cli() -> Path:
+    given = os.environ.get("CONCORD_BIN")
+    if given:
+        return Path(given)
+    for profile in ("debug", "release"):
+        path = ROOT / "target" / profile / "concord"
+        if path.exists():
+            return path
+    raise FileNotFoundError("no concord binary: set CONCORD_BIN or run `cargo build -p concord-cli`")
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(cli()), "--quiet", *map(str, args)], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def obstacle() -> pd.DataFrame:
+    return concord.read(OBSTACLE)
+
+
+def test_read_gives_the_files_columns_and_rows(obstacle):
+    assert list(obstacle.columns) == ["trajectory", "step", "x", "y", "a_x", "a_y"]
+    raw = pd.read_csv(OBSTACLE)
+    assert len(obstacle) == len(raw)
+    assert (obstacle["trajectory"].to_numpy() == raw["trajectory"].to_numpy()).all()
+    for kind in ("polars", "pyarrow", "dict"):
+        other = concord.read(OBSTACLE, to=kind)
+        assert len(other["x"]) == len(raw)
+
+
+def as_kind(df: pd.DataFrame, kind: str):
+    if kind == "pandas":
+        return df
+    if kind == "polars":
+        return pl.from_pandas(df)
+    if kind == "pyarrow":
+        return pa.Table.from_pandas(df, preserve_index=False)
+    return {c: df[c].to_numpy() for c in df.columns}
+
+
+def to_pandas(table) -> pd.DataFrame:
+    if isinstance(table, pd.DataFrame):
+        return table.reset_index(drop=True)
+    if isinstance(table, pl.DataFrame):
+        return table.to_pandas()
+    if isinstance(table, pa.Table):
+        return table.to_pandas()
+    return pd.DataFrame({k: list(v) for k, v in table.items()})
+
+
+@pytest.mark.parametrize("kind", ["polars", "pyarrow", "dict"])
+def test_every_input_kind_gives_the_same_result_in_its_own_kind(obstacle, kind):
+    expected_rows = concord.find_conflicts(obstacle, **FAST)
+    expected_clean, expected_report = concord.clean(obstacle, **FAST)
+    data = as_kind(obstacle, kind)
+    rows = concord.find_conflicts(data, **FAST)
+    cleaned, report = concord.clean(data, **FAST)
+    assert type(rows) is type(data) and type(cleaned) is type(data)
+    assert type(report.changes) is type(data)
+    got = to_pandas(rows)
+    for column in ["row", "episode", "step", "score_a_x", "score_a_y", "is_conflict"]:
+        assert np.array_equal(got[column].to_numpy(), expected_rows[column].to_numpy()), column
+    for column in ["class_a_x", "class_a_y"]:
+        want = expected_rows[column].fillna(-1).to_numpy(dtype=np.int64)
+        have = got[column].fillna(-1).to_numpy(dtype=np.int64) if kind != "dict" else got[column].to_numpy()
+        assert np.array_equal(have, want), column
+    assert np.array_equal(to_pandas(cleaned)[["a_x", "a_y"]].to_numpy(), expected_clean[["a_x", "a_y"]].to_numpy())
+    assert list(to_pandas(cleaned).columns) == list(obstacle.columns)
+    assert report.to_json() == expected_report.to_json()
+
+
+def test_find_conflicts_has_one_row_per_input_row_in_input_order(obstacle):
+    shuffled = obstacle.sample(frac=1.0, random_state=0).reset_index(drop=True)
+    rows = concord.find_conflicts(shuffled, **FAST)
+    assert len(rows) == len(shuffled)
+    assert (rows["episode"].to_numpy() == shuffled["trajectory"].to_numpy()).all()
+    assert (rows["step"].to_numpy() == shuffled["step"].to_numpy()).all()
+    assert rows["is_conflict"].any() and not rows["is_conflict"].all()
+    in_class = rows["class_a_x"].notna() | rows["class_a_y"].notna()
+    assert (in_class == rows["is_conflict"]).all()
+    # A pass is a function of the rows, not their order: the same rows conflict.
+    original = concord.find_conflicts(obstacle, **FAST)
+    key = ["episode", "step"]
+    merged = original.merge(rows, on=key, suffixes=("", "_shuffled"))
+    assert (merged["is_conflict"] == merged["is_conflict_shuffled"]).all()
+
+
+def test_clean_changes_only_action_values_and_reports_each_change(obstacle):
+    cleaned, report = concord.clean(obstacle, **FAST)
+    assert cleaned.shape == obstacle.shape
+    assert (cleaned[["trajectory", "step", "x", "y"]] == obstacle[["trajectory", "step", "x", "y"]]).all().all()
+    changed = (cleaned[["a_x", "a_y"]] != obstacle[["a_x", "a_y"]]).to_numpy().sum()
+    assert changed == len(report.changes) > 0
+    for change in report.changes.itertuples():
+        assert obstacle.loc[change.row, change.dimension] == change.old
+        assert cleaned.loc[change.row, change.dimension] == change.new
+        assert obstacle.loc[change.row, "trajectory"] == change.episode
+    assert report.classes and report.config["seed"] == 3
+    doc = json.loads(report.to_json())
+    assert doc["schema_version"] == 1
+    # The recorded settings reproduce the report.
+    again_clean, again = concord.clean(obstacle, **report.config)
+    assert again.to_json() == report.to_json()
+
+
+def cli_clean(tmp_path: Path, *flags: str):
+    out = tmp_path / "cleaned.csv"
+    done = run_cli("clean", OBSTACLE, "-o", out, *flags)
+    assert done.returncode == 0, done.stderr
+    return (
+        pd.read_csv(out),
+        (tmp_path / "cleaned.report.json").read_text(),
+        list(csv.DictReader((tmp_path / "cleaned.changes.csv").open())),
+    )
+
+
+def assert_same_as_cli(obstacle, cleaned, report, cli_out):
+    cli_data, cli_report, cli_changes = cli_out
+    assert report.to_json() == cli_report
+    # The CLI writes numbers in their shortest round-trip form: parsing gives the same bits.
+    assert np.array_equal(cleaned[["a_x", "a_y"]].to_numpy(), cli_data[["a_x", "a_y"]].to_numpy())
+    assert len(cli_changes) == len(report.changes)
+    for mine, theirs in zip(report.changes.itertuples(), cli_changes):
+        assert (mine.row, mine.dimension, mine.option_class) == (
+            int(theirs["row"]),
+            theirs["dimension"],
+            int(theirs["cluster"]),
+        )
+        assert mine.old == float(theirs["old"]) and mine.new == float(theirs["new"])
+
+
+def test_results_equal_the_clis_for_the_same_file_and_seed(obstacle, tmp_path):
+    cleaned, report = concord.clean(obstacle, **FAST)
+    assert_same_as_cli(obstacle, cleaned, report, cli_clean(tmp_path, "--detector", "cva", "--seed", "3"))
+
+
+def test_split_network_results_equal_the_clis_bit_for_bit(obstacle, tmp_path):
+    cleaned, report = concord.clean(obstacle, detector="ue", epochs=20, seed=5)
+    cli_out = cli_clean(tmp_path, "--detector", "ue", "--epochs", "20", "--seed", "5")
+    assert_same_as_cli(obstacle, cleaned, report, cli_out)
+
+
+def test_iterative_cleaning_equals_the_clis(obstacle, tmp_path):
+    cleaned, report = concord.clean(obstacle, iterative=True, **FAST)
+    assert len(report.passes) == obstacle["trajectory"].nunique()
+    cli_out = cli_clean(tmp_path, "--detector", "cva", "--seed", "3", "--iterative")
+    assert_same_as_cli(obstacle, cleaned, report, cli_out)
+
+
+def test_iterative_cleaner_adds_episodes_and_corrects_the_aggregate(obstacle):
+    session = concord.IterativeCleaner(continuous={"a_x": (-1, 1), "a_y": (-1, 1)}, **FAST)
+    episodes = [g for _, g in obstacle.groupby("trajectory", sort=False)]
+    for k, episode in enumerate(episodes[:4]):
+        cleaned, report = session.add_episode(episode.reset_index(drop=True))
+        assert len(cleaned) == sum(len(e) for e in episodes[: k + 1])
+        assert session.rows == len(cleaned)
+    # Row ids are positions in the aggregate.
+    assert (report.changes["row"] < len(cleaned)).all()
+    for change in report.changes.itertuples():
+        assert cleaned.loc[change.row, change.dimension] == change.new
+
+
+@pytest.mark.parametrize("kind", ["pandas", "polars", "pyarrow", "dict"])
+def test_nan_and_inf_raise_naming_column_and_row(obstacle, kind):
+    for bad in (np.nan, np.inf):
+        df = obstacle.copy()
+        df.loc[7, "y"] = bad
+        with pytest.raises(concord.InputError, match=r"row 7.*'y'") as err:
+            concord.find_conflicts(as_kind(df, kind), **FAST)
+        assert isinstance(err.value, ValueError)
+
+
+def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
+    with pytest.raises(concord.InputError, match="unknown column 'a_z'"):
+        concord.clean(obstacle, actions=["a_x", "a_z"], **FAST)
+    with pytest.raises(concord.InputError, match="unknown column 'ep'"):
+        concord.clean(obstacle, episode="ep", **FAST)
+    text = obstacle.astype({"x": str})
+    with pytest.raises(concord.InputError, match="column 'x'"):
+        concord.clean(text, **FAST)
+    negative = obstacle.copy()
+    negative.loc[3, "trajectory"] = -1
+    with pytest.raises(concord.InputError, match=r"column 'trajectory', row 3"):
+        concord.clean(negative, **FAST)
+    nullable = pl.from_pandas(obstacle).with_columns(
+        pl.when(pl.int_range(pl.len()) == 5).then(None).otherwise(pl.col("a_x")).alias("a_x")
+    )
+    with pytest.raises(concord.InputError, match=r"column 'a_x', row 5"):
+        concord.clean(nullable, **FAST)
+
+
+def test_bad_settings_raise_value_errors():
+    df = concord.read(TWOGOAL)
+    with pytest.raises(concord.InputError, match="threshold"):
+        concord.clean(df, threshold=1.5, **FAST)
+    with pytest.raises(concord.InputError, match="detector"):
+        concord.clean(df, detector="magic")
+    with pytest.raises(concord.InputError, match="seed"):
+        concord.clean(df, detector="cva", seed=-1)
+    with pytest.raises(TypeError):
+        concord.clean([[1, 2]], **FAST)
+
+
+def test_file_errors_are_the_clis_messages(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,a_x\n0.1,0.5\n0.2,nan\n0.3,0.1\n")
+    done = run_cli("inspect", bad)
+    assert done.returncode == 2
+    with pytest.raises(concord.InputError) as err:
+        concord.read(bad)
+    assert done.stderr.strip() == f"concord: error: {err.value}"
+
+
+def test_progress_reaches_the_callback(obstacle):
+    seen = []
+    concord.find_conflicts(obstacle, detector="ue", epochs=5, progress=lambda *a: seen.append(a))
+    assert seen, "no progress reported"
+    task, done, total = seen[-1]
+    assert isinstance(task, str) and 0 <= done <= total
+
+
+def test_the_gil_is_released_during_a_call(obstacle):
+    # While a worker thread is inside Rust, the main thread keeps running Python: with
+    # the GIL held it would not get a single turn until the call returned.
+    turns = 0
+    started = threading.Event()
+
+    def work():
+        started.set()
+        concord.clean(obstacle, detector="ue", epochs=40, seed=1, progress=False)
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    started.wait()
+    while worker.is_alive():
+        turns += 1
+        time.sleep(0.001)
+    worker.join()
+    assert turns > 50, f"the main thread ran only {turns} times while the worker ran"
+
+
+def test_two_threads_run_concurrently_and_agree(obstacle):
+    results = [None, None]
+
+    def work(i):
+        results[i] = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    alone = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
+    assert results[0] == results[1] == alone
