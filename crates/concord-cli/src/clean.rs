@@ -314,6 +314,9 @@ fn iterate(
     for class in &mut report.classes {
         class.rows = class.original_rows.iter().map(|r| position[r]).collect();
     }
+    for stretch in &mut report.stretches {
+        stretch.rows = stretch.rows.iter().map(|&r| moved[r]).collect();
+    }
     Ok((
         concord_options::Cleaned {
             data: data.with_actions(actions)?,
