@@ -201,6 +201,8 @@ pub fn lerobot_episode_indices(episodes: &[u32]) -> String {
 mod tests {
     use super::*;
     use concord_data::Matrix;
+    use proptest::prelude::{Just, any, prop, prop_assert, prop_assert_eq, proptest};
+    use proptest::strategy::Strategy as _;
 
     /// Two trajectories of five steps (ids 3 and 8), rows in step order.
     fn two() -> Dataset {
@@ -239,6 +241,80 @@ mod tests {
         let r = drop_segments(&d, &mask(&[5, 6])).unwrap();
         assert!(r.splits.is_empty());
         assert_eq!(r.data.len(), 8);
+    }
+
+    /// Up to four trajectories of up to twelve steps, in shuffled row order, and a random
+    /// losing mask.
+    fn trajectories_and_mask() -> impl proptest::strategy::Strategy<Value = (Dataset, Vec<bool>)> {
+        prop::collection::vec(1usize..12, 1..5)
+            .prop_flat_map(|lengths| {
+                let n: usize = lengths.iter().sum();
+                (
+                    Just(lengths),
+                    prop::collection::vec(any::<bool>(), n),
+                    Just((0..n).collect::<Vec<usize>>()).prop_shuffle(),
+                )
+            })
+            .prop_map(|(lengths, losing, order)| {
+                let mut traj = Vec::new();
+                let mut step = Vec::new();
+                for (t, &len) in lengths.iter().enumerate() {
+                    for s in 0..len {
+                        traj.push(t as u32 * 2);
+                        step.push(s as u32);
+                    }
+                }
+                let n = traj.len();
+                let states: Vec<[f64; 1]> = (0..n).map(|i| [i as f64]).collect();
+                let d = Dataset::builder(
+                    Matrix::from_rows(&states).unwrap(),
+                    Matrix::from_rows(&vec![[0.5]; n]).unwrap(),
+                )
+                .trajectory(traj)
+                .step(step)
+                .build()
+                .unwrap()
+                .select_rows(&order)
+                .unwrap();
+                (d, losing)
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn drop_segments_keeps_every_other_row_in_unbroken_runs((d, losing) in trajectories_and_mask()) {
+            let Ok(r) = drop_segments(&d, &losing) else {
+                prop_assert!(losing.iter().all(|&l| l));
+                return Ok(());
+            };
+            prop_assert_eq!(r.data.len() + r.dropped_rows.len(), d.len());
+            prop_assert!(r.dropped_rows.iter().all(|&i| losing[i]));
+            // Every output trajectory is one unbroken run of one input trajectory: its
+            // steps are consecutive and no losing row of that trajectory lies between them.
+            for (_, rows) in r.data.trajectory_rows() {
+                let mut steps: Vec<u32> = rows.iter().map(|&i| r.data.step()[i]).collect();
+                steps.sort_unstable();
+                prop_assert!(steps.windows(2).all(|w| w[1] == w[0] + 1), "{:?}", steps);
+                let origin: BTreeSet<u32> = rows
+                    .iter()
+                    .map(|&i| d.trajectory()[d.original_row().iter().position(|&o| o == r.data.original_row()[i]).unwrap()])
+                    .collect();
+                prop_assert_eq!(origin.len(), 1);
+            }
+        }
+
+        #[test]
+        fn drop_episodes_keeps_exactly_the_episodes_without_a_losing_row((d, losing) in trajectories_and_mask()) {
+            let losers: BTreeSet<u32> = (0..d.len()).filter(|&i| losing[i]).map(|i| d.trajectory()[i]).collect();
+            match drop_episodes(&d, &losing) {
+                Ok(r) => {
+                    prop_assert_eq!(r.dropped_episodes, losers.iter().copied().collect::<Vec<_>>());
+                    prop_assert!(r.data.trajectory().iter().all(|t| !losers.contains(t)));
+                    prop_assert_eq!(r.data.len() + r.dropped_rows.len(), d.len());
+                }
+                Err(_) => prop_assert_eq!(losers.len(), d.trajectory_ids().len()),
+            }
+        }
     }
 
     #[test]
