@@ -359,12 +359,15 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
             )));
         }
         Some(r) => r,
-        None => {
-            let step = mean_step_length(data).map_err(options_error)?;
-            if step > 0.0 { 1.5 * step } else { 0.05 }
-        }
+        None => default_radius(data)?,
     };
     Ok(PairRule::new(radius, velocity))
+}
+
+/// The metric's default radius: 1.5 x the data's mean step length (0.05 without steps).
+pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
+    let step = mean_step_length(data).map_err(options_error)?;
+    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
 }
 
 /// The library's report JSON with the strategy's result and the episode table added.
@@ -478,7 +481,7 @@ fn print_resolve(r: &ResolveSummary<'_>) {
 }
 
 /// The most conflicting pairs of episodes (all of them are in the JSON).
-fn print_episode_conflicts(table: &[EpisodeConflict]) {
+pub(crate) fn print_episode_conflicts(table: &[EpisodeConflict]) {
     const SHOWN: usize = 10;
     if table.is_empty() {
         println!("no two episodes conflict");

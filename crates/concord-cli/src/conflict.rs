@@ -5,7 +5,8 @@
 //! columns, weighed by `exp(-delta^2 / (2 sigma^2))`) and their actions differ. The text
 //! output lists, per action column, the matrix mean (the thesis' dataset-level figure), the
 //! largest per-row conflict, and the most conflicting pairs with their rows (0-based data
-//! rows of the input file) and trajectories.
+//! rows of the input file) and trajectories, then which episodes conflict with which and how
+//! strongly (opposing actions at nearby states, as `concord clean` reports them).
 //!
 //! # `concord conflict --json`
 //!
@@ -23,6 +24,7 @@
 //! | `evaluated_pairs` | integer | unordered pairs computed: `M (M - 1) / 2` when exact |
 //! | `dimensions` | array | one object per action column, in column order (below) |
 //! | `joint` | object or null | the same object for the joint measure (`--joint`), else `null` |
+//! | `episode_conflicts` | array | which episodes conflict with which: per pair of trajectories with opposing actions (opposite signs, both of magnitude >= 0.5) at states within 1.5 mean step lengths, `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions`, most pairs first (the library's `episode_conflicts`, as in `concord clean`) |
 //!
 //! Each dimension object:
 //!
@@ -42,9 +44,11 @@ use concord_conflict::{
     ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Sigma, Tolerance,
     conflict_report,
 };
+use concord_options::{EpisodeConflict, PairRule, episode_conflicts};
 use serde::Serialize;
 
 use crate::args::DataArgs;
+use crate::clean::{default_radius, options_error, print_episode_conflicts};
 use crate::{CliError, print_report, progress};
 
 /// Arguments of `concord conflict`.
@@ -81,6 +85,7 @@ struct Output<'a> {
     evaluated_pairs: u64,
     dimensions: Vec<Dimension<'a>>,
     joint: Option<Dimension<'a>>,
+    episode_conflicts: Vec<EpisodeConflict>,
 }
 
 #[derive(Serialize)]
@@ -105,6 +110,8 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
     let progress = progress::for_terminal(quiet);
     let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
+    let rule = PairRule::new(default_radius(&data)?, vec![None; data.action_dim()]);
+    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
     let output = Output {
         file: args.data.file.display().to_string(),
         sigma: report.sigma.get(),
@@ -120,6 +127,7 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
         evaluated_pairs: report.evaluated_pairs,
         dimensions: report.dimensions.iter().map(Dimension::new).collect(),
         joint: report.joint.as_ref().map(Dimension::new),
+        episode_conflicts: episodes,
     };
     print_report(args.json, &output, print_text)
 }
@@ -188,6 +196,8 @@ fn print_text(out: &Output<'_>) {
         println!();
         print_pairs(&d.conflict.name, &d.conflict.top_pairs);
     }
+    println!();
+    print_episode_conflicts(&out.episode_conflicts);
 }
 
 fn print_pairs(name: &str, pairs: &[ConflictPair]) {

@@ -56,6 +56,19 @@ fn json_has_the_documented_keys_and_the_hand_computed_values() {
         }
     }
 
+    // The one opposing pair (rows 1 and 4 steer +1 and -1 at the same state) makes the
+    // two episodes conflict in a_steer, with one row each of their six.
+    let episodes = v["episode_conflicts"].as_array().unwrap();
+    assert_eq!(episodes.len(), 1, "{v}");
+    let e = &episodes[0];
+    assert_eq!(
+        (&e["episode"], &e["other"], &e["pairs"]),
+        (&0.into(), &1.into(), &1.into())
+    );
+    assert_eq!((&e["rows"], &e["other_rows"]), (&1.into(), &1.into()));
+    assert_close(e["share"].as_f64().unwrap(), 2.0 / 6.0);
+    assert_eq!(e["dimensions"], serde_json::json!(["a_steer"]));
+
     // Centre to corner: delta^2 = 0.25, weight exp(-0.25 / 0.02).
     let w = (-12.5f64).exp();
     let steer = &dims[0];
