@@ -48,7 +48,7 @@ use concord_data::io::ensure_not_input;
 use concord_data::{DataError, Dataset};
 use concord_options::{
     ChannelSummary, CorrectionReport, Detector, LabelReason, OptionClass, OptionClassConfig,
-    ScoreStats, option_classes,
+    Resolution, ScoreStats, option_classes,
 };
 use concord_plot::{
     Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
@@ -220,7 +220,9 @@ pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
         ..ConflictConfig::default()
     };
     let training = training(args.epochs, args.seed);
+    // The audit shows the thesis' detector pipeline, scores and selections included.
     let class_config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::SplitNet(training.clone()),
         seed: args.seed,
         ..OptionClassConfig::default()

@@ -29,7 +29,7 @@ use concord_data::io::{ensure_not_input, write_with};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
     CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Replacement, Threshold, correction_outcome, mean_step_length,
+    Outcome, PairRule, Replacement, Resolution, Threshold, correction_outcome, mean_step_length,
     option_classes,
 };
 use serde::Serialize;
@@ -60,6 +60,16 @@ pub enum ReplacementArg {
     Single,
 }
 
+/// The resolution algorithm, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolutionArg {
+    /// Joint, trajectory-coherent, range-free: one demonstrated behaviour per conflict
+    /// region (docs/options.md). Ignores the thesis-only flags.
+    Joint,
+    /// The thesis' rule (SPEC §7): --detector, --threshold, --mf, --select, --replacement.
+    Thesis,
+}
+
 /// The label selector, by command-line name.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SelectArg {
@@ -80,7 +90,10 @@ pub struct CleanArgs {
     /// `<OUT stem>.changes.csv` and `<OUT stem>.report.json` beside it.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// How rows are scored.
+    /// The resolution algorithm.
+    #[arg(long, value_enum, default_value = "joint")]
+    resolution: ResolutionArg,
+    /// How rows are scored (--resolution thesis).
     #[arg(long, value_enum, default_value = "ue")]
     detector: DetectorArg,
     /// Threshold on normalised scores in [0, 1], or 'auto' (Otsu).
@@ -189,6 +202,10 @@ fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
         })?),
     };
     let config = OptionClassConfig {
+        resolution: match args.resolution {
+            ResolutionArg::Joint => Resolution::default(),
+            ResolutionArg::Thesis => Resolution::Thesis,
+        },
         detector: match args.detector {
             DetectorArg::Ue => Detector::SplitNet(training),
             DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },

@@ -13,7 +13,7 @@ use crate::report::{
 use crate::score::{
     DetectorState, RowScores, check_permutation, reorder_rows, resolve_threshold, scores,
 };
-use crate::{Coupling, OptionClassConfig, OptionsError, Replacement};
+use crate::{Coupling, OptionClassConfig, OptionsError, Replacement, Resolution};
 
 /// Bins of a continuous dimension's histogram in the report.
 const HISTOGRAM_BINS: usize = 10;
@@ -105,9 +105,13 @@ pub(crate) fn clean_with(
         changes: Vec::new(),
         stretches: Vec::new(),
     };
-    let channels: Vec<Vec<usize>> = match config.coupling {
-        Coupling::Independent => (0..data.action_dim()).map(|k| vec![k]).collect(),
-        Coupling::CoDependent => vec![(0..data.action_dim()).collect()],
+    let channels: Vec<Vec<usize>> = match (config.resolution, config.coupling) {
+        (Resolution::Joint(_), _) | (_, Coupling::CoDependent) => {
+            vec![(0..data.action_dim()).collect()]
+        }
+        (Resolution::Thesis, Coupling::Independent) => {
+            (0..data.action_dim()).map(|k| vec![k]).collect()
+        }
     };
     if data.len() < config.min_cluster {
         return Ok(Cleaned {
@@ -116,6 +120,9 @@ pub(crate) fn clean_with(
             scores: RowScores::unscored(data.len(), channels.len()),
             selected: Vec::new(),
         });
+    }
+    if let Resolution::Joint(params) = &config.resolution {
+        return joint_pass(data, &sorted, &order, params, report);
     }
     let scores = scores(
         &sorted,
@@ -154,6 +161,79 @@ pub(crate) fn clean_with(
         // Back from the canonical order to the caller's.
         selected.push(selection.reordered(&order)?);
     }
+    let mut cleaned = finish(data, &order, &actions, report)?;
+    cleaned.scores = scores.reordered(&order)?;
+    cleaned.selected = selected;
+    Ok(cleaned)
+}
+
+/// The joint resolution over `sorted` (`data` in canonical `order`), mapped back to the
+/// caller's row order. Its one channel is the joint action; its per-row score is the number
+/// of conflicting partners, normalised by the largest.
+fn joint_pass(
+    data: &Dataset,
+    sorted: &Dataset,
+    order: &[usize],
+    params: &crate::JointParams,
+    mut report: CorrectionReport,
+) -> Result<Cleaned, OptionsError> {
+    let states = Normaliser::fit(sorted.states())?.apply(sorted.states())?;
+    let tree = KdTree::new(&states)?;
+    report.mean_nn_distance = tree.mean_nn_distance()?;
+    let dims = sorted.action_space().dims();
+    let resolved = crate::joint::resolve(sorted, &states, &tree, params, |rows, k| {
+        histogram(rows.iter().map(|&r| sorted.actions().get(r, k)), &dims[k])
+    })?;
+    report.eps = resolved.radius;
+    let most = resolved.partners.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let score: Vec<f64> = resolved.partners.iter().map(|&p| p as f64 / most).collect();
+    let score = Matrix::new(score.len(), 1, score)?;
+    report.channels.push(ChannelSummary {
+        dimensions: data.action_names().to_vec(),
+        threshold: None,
+        selected: resolved.seeds.len(),
+        hysteresis_added: resolved.grown,
+        clusters: resolved.classes.len(),
+        classes: resolved.classes.len(),
+        changed: resolved.changes.len(),
+    });
+    let moved = |rows: &[usize]| -> Vec<usize> {
+        let mut out: Vec<usize> = rows.iter().map(|&p| order[p]).collect();
+        out.sort_unstable();
+        out
+    };
+    let selection = ChannelSelection {
+        seeds: moved(&resolved.seeds),
+        with_hysteresis: moved(&resolved.members),
+    };
+    report.classes = resolved.classes;
+    report.changes = resolved.changes;
+    report.stretches = resolved.stretches;
+    for stretch in &mut report.stretches {
+        stretch.rows.iter_mut().for_each(|r| *r = order[*r]);
+    }
+    report
+        .stretches
+        .sort_by_key(|s| (s.class, s.trajectory, s.first_step));
+    let mut cleaned = finish(data, order, &resolved.actions, report)?;
+    cleaned.scores = RowScores {
+        normalised: score.clone(),
+        strength: score,
+        prediction: None,
+    }
+    .reordered(order)?;
+    cleaned.selected = vec![selection];
+    Ok(cleaned)
+}
+
+/// Maps a pass over the canonical order back to the caller's: class rows, changes and the
+/// corrected actions.
+fn finish(
+    data: &Dataset,
+    order: &[usize],
+    actions: &Matrix,
+    mut report: CorrectionReport,
+) -> Result<Cleaned, OptionsError> {
     for class in &mut report.classes {
         let mut pairs: Vec<(usize, usize)> = class
             .rows
@@ -169,10 +249,10 @@ pub(crate) fn clean_with(
     }
     report.changes.sort_by_key(|c| (c.row, c.dimension));
     Ok(Cleaned {
-        data: data.with_actions(reorder_rows(&actions, &order))?,
+        data: data.with_actions(reorder_rows(actions, order))?,
         report,
-        scores: scores.reordered(&order)?,
-        selected,
+        scores: RowScores::unscored(data.len(), 1),
+        selected: Vec::new(),
     })
 }
 

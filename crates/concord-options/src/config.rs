@@ -160,9 +160,81 @@ pub enum Replacement {
     Split,
 }
 
+/// Which algorithm resolves the conflicts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Resolution {
+    /// Joint, trajectory-coherent and range-free (the default; `docs/options.md`): classes
+    /// are regions where demonstrations of different trajectories move in opposing,
+    /// converging directions; options are the behaviours of whole trajectory stretches; one
+    /// option wins per class by a vote of trajectories, and every rewritten row copies the
+    /// joint action of the nearest row of the winner. Reads none of the detector, threshold,
+    /// DBSCAN, selector, coupling, replacement, growth or strength settings.
+    Joint(JointParams),
+    /// The thesis' rule (SPEC §7): a detector's scores, a threshold, DBSCAN and one label
+    /// per class and action dimension, configured by the other fields.
+    Thesis,
+}
+
+impl Default for Resolution {
+    fn default() -> Self {
+        Resolution::Joint(JointParams::default())
+    }
+}
+
+/// The joint resolution's settings; every one is a ratio of the data's own scales.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointParams {
+    /// Two rows can conflict when their normalised states are within this many mean step
+    /// lengths of the demonstrations (positive). Default 1.5.
+    pub reach: f64,
+    /// Their motions must oppose: cosine at most `-opposition` (in `[0, 1)`). Default 0.3.
+    pub opposition: f64,
+    /// Both must move: motion at least this fraction of the median motion (in `[0, 1]`).
+    /// Default 0.25.
+    pub moving: f64,
+    /// A trajectory's stretch in a class bridges gaps of up to this many steps. Default 3.
+    pub max_gap: u32,
+    /// Most growth rounds (at least 1). Default 8.
+    pub rounds: usize,
+}
+
+impl Default for JointParams {
+    fn default() -> Self {
+        Self {
+            reach: 1.5,
+            opposition: 0.3,
+            moving: 0.25,
+            max_gap: 3,
+            rounds: 8,
+        }
+    }
+}
+
+impl JointParams {
+    fn validate(&self) -> Result<(), OptionsError> {
+        let bad = |what: String| Err(OptionsError::Config(what));
+        if !(self.reach.is_finite() && self.reach > 0.0) {
+            return bad(format!("reach must be positive, got {}", self.reach));
+        }
+        if !(0.0..1.0).contains(&self.opposition) {
+            return bad(format!("opposition {} is outside [0, 1)", self.opposition));
+        }
+        if !(0.0..=1.0).contains(&self.moving) {
+            return bad(format!("moving {} is outside [0, 1]", self.moving));
+        }
+        if self.rounds == 0 {
+            return bad("the joint resolution needs at least one round".into());
+        }
+        Ok(())
+    }
+}
+
 /// Everything the Option Class step can be told. `Default` is the recommended setting.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OptionClassConfig {
+    /// The algorithm; the fields below up to `spread_tolerance` configure
+    /// [`Resolution::Thesis`] only.
+    pub resolution: Resolution,
     /// How rows are scored.
     pub detector: Detector,
     /// Which scores select a row.
@@ -206,6 +278,7 @@ pub struct OptionClassConfig {
 impl Default for OptionClassConfig {
     fn default() -> Self {
         Self {
+            resolution: Resolution::default(),
             detector: Detector::default(),
             threshold: Threshold::Auto,
             mf: 6.0,
@@ -226,6 +299,9 @@ impl OptionClassConfig {
     /// Checks every setting's domain.
     pub fn validate(&self) -> Result<(), OptionsError> {
         let bad = |what: String| Err(OptionsError::Config(what));
+        if let Resolution::Joint(params) = &self.resolution {
+            params.validate()?;
+        }
         if let Threshold::Fixed(t) = self.threshold
             && !(0.0..=1.0).contains(&t)
         {

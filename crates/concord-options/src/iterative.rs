@@ -31,9 +31,9 @@ pub struct Pass {
 ///
 /// ```
 /// use concord_data::{Dataset, Matrix, progress::Silent};
-/// use concord_options::{Detector, IterativeCleaner, OptionClassConfig};
+/// use concord_options::{Detector, Resolution, IterativeCleaner, OptionClassConfig};
 ///
-/// let config = OptionClassConfig { detector: Detector::CvaMax { sigma: 0.1 }, ..OptionClassConfig::default() };
+/// let config = OptionClassConfig { resolution: Resolution::Thesis, detector: Detector::CvaMax { sigma: 0.1 }, ..OptionClassConfig::default() };
 /// let mut cleaner = IterativeCleaner::new(config)?;
 /// for t in 0..3u32 {
 ///     let states = Matrix::from_rows(&[[0.0], [0.5], [1.0]])?;

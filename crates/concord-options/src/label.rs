@@ -63,6 +63,16 @@ pub enum LabelReason {
         /// All peaks, highest first.
         peaks: Vec<(f64, f64)>,
     },
+    /// The joint resolution's vote: the option shown by the most trajectories in and around
+    /// the class.
+    Vote {
+        /// Trajectories that voted for the winner.
+        support: usize,
+        /// Trajectories whose stretch in the class shows the winner.
+        trajectories: usize,
+        /// Options the class has.
+        options: usize,
+    },
     /// The candidate action row whose rows the detector is least uncertain about.
     LeastUncertain {
         /// Its mean normalised score.

@@ -23,7 +23,7 @@
 //!
 //! ```
 //! use concord_data::{Dataset, Matrix, progress::Silent};
-//! use concord_options::{Detector, OptionClassConfig, PairRule, correction_outcome, option_classes};
+//! use concord_options::{Detector, Resolution, OptionClassConfig, PairRule, correction_outcome, option_classes};
 //!
 //! // Two demonstrators pass the same stretch (x in [0.4, 0.6]), one steering left (-1), the
 //! // other right (+1); elsewhere everyone agrees on going right.
@@ -42,7 +42,7 @@
 //! let data = Dataset::builder(Matrix::from_rows(&states)?, Matrix::from_rows(&actions)?)
 //!     .trajectory(trajectory)
 //!     .build()?;
-//! let config = OptionClassConfig { detector: Detector::CvaMax { sigma: 0.05 }, ..OptionClassConfig::default() };
+//! let config = OptionClassConfig { resolution: Resolution::Thesis, detector: Detector::CvaMax { sigma: 0.05 }, ..OptionClassConfig::default() };
 //! let cleaned = option_classes(&data, &config, &Silent)?;
 //! assert_eq!(cleaned.report.classes.len(), 1);
 //! // The label is the density's highest peak, on a grid over the action range.
@@ -77,6 +77,7 @@ mod clean;
 mod config;
 mod error;
 mod iterative;
+mod joint;
 mod label;
 mod metrics;
 mod report;
@@ -87,7 +88,8 @@ pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// networks' shape and schedule (from `concord-uncertainty`).
 pub use concord_uncertainty::{Prediction, Training};
 pub use config::{
-    Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Replacement, Threshold,
+    Coupling, Detector, Growth, JointParams, LabelSelector, OptionClassConfig, Replacement,
+    Resolution, Threshold,
 };
 pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};

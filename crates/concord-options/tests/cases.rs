@@ -3,7 +3,7 @@
 use concord_data::progress::Silent;
 use concord_data::{ActionDim, ActionSpace, Dataset, Matrix};
 use concord_options::{
-    Coupling, Detector, LabelSelector, OptionClassConfig, PairRule, Replacement,
+    Coupling, Detector, LabelSelector, OptionClassConfig, PairRule, Replacement, Resolution,
     correction_outcome, option_classes,
 };
 
@@ -58,6 +58,7 @@ fn values(pattern: &[(f64, usize)]) -> Vec<Vec<f64>> {
 
 fn cva(selector: LabelSelector) -> OptionClassConfig {
     OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.05 },
         selector,
         ..OptionClassConfig::default()
@@ -159,6 +160,7 @@ fn co_dependent_one_hot_labels_stay_one_hot() {
     let space = ActionSpace::new(vec![ActionDim::discrete([0.0, 1.0]).unwrap(); 3]).unwrap();
     let data = scene(&[group], &one_hot(1), space);
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         coupling: Coupling::CoDependent,
         ..cva(LabelSelector::Greedy)
     };
@@ -238,6 +240,7 @@ fn split_replacement_sends_each_side_away_from_the_cut() {
     assert!(by_x[0].1 < 0.0 && by_x[by_x.len() - 1].1 > 0.0);
     // One label for the whole stretch changes about half of it instead.
     let single = OptionClassConfig {
+        resolution: Resolution::Thesis,
         replacement: Replacement::Single,
         ..cva(LabelSelector::default())
     };

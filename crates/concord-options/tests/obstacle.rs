@@ -5,8 +5,8 @@ mod common;
 
 use concord_data::progress::Silent;
 use concord_options::{
-    Detector, Growth, IterativeCleaner, OptionClassConfig, PairRule, Replacement, Training,
-    correction_outcome, mean_step_length, option_classes,
+    Detector, Growth, IterativeCleaner, OptionClassConfig, PairRule, Replacement, Resolution,
+    Training, correction_outcome, mean_step_length, option_classes,
 };
 
 fn rule(data: &concord_data::Dataset) -> PairRule {
@@ -48,6 +48,7 @@ fn the_default_configuration_resolves_nine_of_ten_datasets() {
 #[test]
 fn the_cva_detector_works_too() {
     let (ok, log) = successes(|seed| OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.05 },
         mf: 4.0,
         replacement: Replacement::Single,
@@ -66,6 +67,7 @@ fn fixed_side_demonstrations_come_back_unchanged() {
     for side in [-1.0, 1.0] {
         let data = common::obstacle_demos(20, 3, Some(side));
         let config = OptionClassConfig {
+            resolution: Resolution::Thesis,
             detector: Detector::CvaMax { sigma: 0.05 },
             ..OptionClassConfig::default()
         };
@@ -82,6 +84,7 @@ fn fixed_side_demonstrations_come_back_unchanged() {
 fn iterative_mode_resets_labels_each_pass() {
     let data = common::obstacle_demos(12, 4, None);
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.05 },
         ..OptionClassConfig::default()
     };
@@ -108,6 +111,7 @@ fn iterative_mode_warm_starts_the_network() {
         ..Training::default()
     };
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::SplitNet(training),
         ..OptionClassConfig::default()
     };

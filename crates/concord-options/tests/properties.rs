@@ -5,11 +5,14 @@ use std::collections::HashSet;
 
 use concord_data::progress::Silent;
 use concord_data::{ActionSpace, Dataset, Matrix};
-use concord_options::{Detector, LabelSelector, OptionClassConfig, Replacement, option_classes};
+use concord_options::{
+    Detector, LabelSelector, OptionClassConfig, Replacement, Resolution, option_classes,
+};
 use proptest::prelude::*;
 
 fn cva(selector: LabelSelector) -> OptionClassConfig {
     OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.1 },
         selector,
         // One label per class: the mode whose invariant the tests state.

@@ -10,13 +10,15 @@ use common::obstacle_demos;
 use concord_data::Dataset;
 use concord_data::progress::Silent;
 use concord_options::{
-    Cleaned, Detector, Growth, IterativeCleaner, OptionClassConfig, Training, option_classes,
+    Cleaned, Detector, Growth, IterativeCleaner, OptionClassConfig, Resolution, Training,
+    option_classes,
 };
 use concord_uncertainty::{SplitConfig, SplitNetwork, UncertaintyEstimator};
 use proptest::prelude::*;
 
 fn cva(fringe: bool) -> OptionClassConfig {
     OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.05 },
         growth: Growth {
             fringe,
@@ -139,6 +141,7 @@ fn short_training() -> Training {
 fn split_net_scores_are_its_prediction_in_caller_order() {
     let data = obstacle_demos(6, 3, None);
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::SplitNet(short_training()),
         seed: 7,
         ..OptionClassConfig::default()
@@ -195,6 +198,7 @@ fn split_net_scores_are_its_prediction_in_caller_order() {
 fn iterative_passes_carry_scores_for_the_whole_aggregate() {
     let data = obstacle_demos(4, 5, None);
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         detector: Detector::SplitNet(short_training()),
         ..OptionClassConfig::default()
     };

@@ -1,0 +1,476 @@
+//! The acceptance sweep of the default (joint) resolution: four families of generated
+//! demonstration sets, each cleaned with `OptionClassConfig::default()` and no declared
+//! ranges or velocities, judged by the conflict metric; and behavioural cloning on the
+//! Obstacle2D benchmark-size sets, raw against cleaned, with continuous and rounded actions.
+//!
+//! ```text
+//! cargo run --release -p concord-envs --example resolution -- [tuning|evaluation] [SETS] [bc]
+//! ```
+//!
+//! Seeds (docs/options.md): tuning sets are 1001..=1020, evaluation sets 1..=20 (1-5 are
+//! the benchmark suite's). Defaults are chosen on tuning sets only. `SETS` (default 20)
+//! runs the first sets of the split. Families: Obstacle2D with 20 and with 500
+//! demonstrations, Obstacle2D with 7 extra state features and 5 extra action dimensions
+//! (smooth functions of the state: arm joint angles, a gripper command), and Reach3D. Each
+//! set varies its generator with its seed: action noise 0.02/0.05/0.08, demonstrator speed
+//! 1/0.85/0.7, starts over `[0.4, 0.6]` or `[0.35, 0.65]`; sides are drawn per trajectory.
+//! A set succeeds when no converging opposite pair is left, no row is invented, stalled
+//! rows are at most 2% of the conflict set and changes outside it at most 25% of it.
+//! `bc` adds, per set of Obstacle2D with 20 demonstrations, the successes of 25 rollouts of
+//! a clone (default budget) trained raw and cleaned, on the continuous world and with the
+//! clone's actions rounded to {-1, 0, 1} (the discrete world).
+
+use std::process::ExitCode;
+
+use concord_data::progress::Silent;
+use concord_data::{Dataset, Matrix};
+use concord_envs::{
+    ActionKind, BcConfig, Demonstrator, DemonstratorConfig, Env, EnvError, EnvSpec, Expert,
+    Obstacle2D, Obstacle2DConfig, Reach3D, Reach3DConfig, Side, behavioural_cloning, conflict_rule,
+    evaluate, generate_dataset,
+};
+use concord_options::{
+    JointParams, OptionClassConfig, PairRule, Resolution, correction_outcome, mean_step_length,
+    option_classes,
+};
+
+/// Seeds of evaluation rollouts: every clone faces the same starts.
+const ROLLOUT_SEED: u64 = 100;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let tuning = args.iter().any(|a| a == "tuning");
+    let bc = args.iter().any(|a| a == "bc");
+    let sets = args
+        .iter()
+        .find_map(|a| a.parse::<u64>().ok())
+        .unwrap_or(20);
+    let mut params = JointParams::default();
+    let mut only = None;
+    for arg in &args {
+        let Some((key, value)) = arg.split_once('=') else {
+            continue;
+        };
+        let number = value.parse::<f64>().unwrap_or(f64::NAN);
+        match key {
+            "reach" => params.reach = number,
+            "opposition" => params.opposition = number,
+            "moving" => params.moving = number,
+            "max_gap" => params.max_gap = number as u32,
+            "rounds" => params.rounds = number as usize,
+            "only" => only = Some(value.to_owned()),
+            _ => {
+                eprintln!("resolution: unknown setting {key}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let config = OptionClassConfig {
+        resolution: Resolution::Joint(params),
+        ..OptionClassConfig::default()
+    };
+    match run(&config, only.as_deref(), tuning, sets, bc) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(err) => {
+            eprintln!("resolution: {err}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The seeds of a split.
+fn seeds(tuning: bool, sets: u64) -> Vec<u64> {
+    let first = if tuning { 1001 } else { 1 };
+    (first..first + sets).collect()
+}
+
+fn run(
+    config: &OptionClassConfig,
+    only: Option<&str>,
+    tuning: bool,
+    sets: u64,
+    bc: bool,
+) -> Result<bool, Box<dyn std::error::Error>> {
+    let split = if tuning { "tuning" } else { "evaluation" };
+    println!(
+        "{:?}, {split} sets {:?}",
+        config.resolution,
+        seeds(tuning, sets)
+    );
+    let mut all = true;
+    for family in Family::ALL {
+        if only.is_some_and(|o| !family.name().contains(o)) {
+            continue;
+        }
+        let mut ok = 0;
+        let mut lines = Vec::new();
+        for &seed in &seeds(tuning, sets) {
+            let (data, rule) = family.generate(seed)?;
+            let cleaned = option_classes(&data, config, &Silent)?;
+            let verdict = judge(&data, &cleaned.data, &rule)?;
+            ok += usize::from(verdict.success);
+            if !verdict.success {
+                let report = &cleaned.report;
+                let channel = &report.channels[0];
+                lines.push(format!(
+                    "  set {seed}: {}; {} classes, {} conflict rows + {} grown, {} stretches, {} rows rewritten",
+                    verdict.describe(),
+                    report.classes.len(),
+                    channel.selected,
+                    channel.hysteresis_added,
+                    report.stretches.len(),
+                    report.stretches.iter().map(|s| s.rewritten).sum::<usize>()
+                ));
+            }
+        }
+        let passed = ok * 20 >= 19 * seeds(tuning, sets).len();
+        all &= passed;
+        println!(
+            "{:<34} {ok}/{} {}",
+            family.name(),
+            seeds(tuning, sets).len(),
+            if passed { "pass" } else { "FAIL" }
+        );
+        lines.iter().for_each(|l| println!("{l}"));
+    }
+    if bc {
+        all &= bc_table(config, tuning, sets)?;
+    }
+    Ok(all)
+}
+
+/// A generated family of demonstration sets.
+#[derive(Clone, Copy)]
+enum Family {
+    Obstacle20,
+    Obstacle500,
+    ObstacleWide,
+    Reach,
+}
+
+impl Family {
+    const ALL: [Family; 4] = [
+        Family::Obstacle20,
+        Family::Obstacle500,
+        Family::ObstacleWide,
+        Family::Reach,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Family::Obstacle20 => "Obstacle2D, 20 demonstrations",
+            Family::Obstacle500 => "Obstacle2D, 500 demonstrations",
+            Family::ObstacleWide => "Obstacle2D, 9-D states, 7-D actions",
+            Family::Reach => "Reach3D, 20 demonstrations",
+        }
+    }
+
+    fn generate(self, seed: u64) -> Result<(Dataset, PairRule), Box<dyn std::error::Error>> {
+        let variant = Variant::of(seed);
+        Ok(match self {
+            Family::Obstacle20 | Family::Obstacle500 => {
+                let n = if matches!(self, Family::Obstacle20) {
+                    20
+                } else {
+                    500
+                };
+                let (env, data) = obstacle(variant, n, seed, ActionKind::Continuous)?;
+                let rule = conflict_rule(env.spec(), &data)?;
+                (data, rule)
+            }
+            Family::ObstacleWide => {
+                let (_, data) = obstacle(variant, 20, seed, ActionKind::Continuous)?;
+                let wide = widen(&data)?;
+                let mut velocity = vec![Some(0), Some(1)];
+                velocity.resize(wide.action_dim(), None);
+                let rule = PairRule::new(1.5 * mean_step_length(&wide)?, velocity);
+                (wide, rule)
+            }
+            Family::Reach => {
+                let env = Reach3D::new(Reach3DConfig::default())?;
+                let demonstrator = Demonstrator::new(
+                    Paced {
+                        inner: env
+                            .demonstrator(DemonstratorConfig::default())?
+                            .expert()
+                            .clone(),
+                        speed: variant.speed,
+                    },
+                    variant.demonstrator(),
+                )?;
+                let data = generate_dataset(&env, &demonstrator, 20, seed)?;
+                let rule = conflict_rule(env.spec(), &data)?;
+                (data, rule)
+            }
+        })
+    }
+}
+
+/// How one set's generator differs from the SPEC's.
+#[derive(Clone, Copy)]
+struct Variant {
+    noise: f64,
+    speed: f64,
+    start_x: [f64; 2],
+}
+
+impl Variant {
+    fn of(seed: u64) -> Self {
+        Self {
+            noise: [0.02, 0.05, 0.08][(seed % 3) as usize],
+            speed: [1.0, 0.85, 0.7][((seed / 3) % 3) as usize],
+            start_x: if seed.is_multiple_of(2) {
+                [0.4, 0.6]
+            } else {
+                [0.35, 0.65]
+            },
+        }
+    }
+
+    fn demonstrator(self) -> DemonstratorConfig {
+        DemonstratorConfig {
+            action_noise: self.noise,
+            ..DemonstratorConfig::default()
+        }
+    }
+}
+
+/// An expert that moves at a fraction of its usual speed.
+#[derive(Clone)]
+struct Paced<X> {
+    inner: X,
+    speed: f64,
+}
+
+impl<X: Expert> Expert for Paced<X> {
+    fn spec(&self) -> &EnvSpec {
+        self.inner.spec()
+    }
+
+    fn action(&self, state: &[f64], side: Side) -> Vec<f64> {
+        let mut action = self.inner.action(state, side);
+        action.iter_mut().for_each(|a| *a *= self.speed);
+        action
+    }
+}
+
+fn obstacle(
+    variant: Variant,
+    n: usize,
+    seed: u64,
+    kind: ActionKind,
+) -> Result<(Obstacle2D, Dataset), EnvError> {
+    let env = Obstacle2D::new(Obstacle2DConfig {
+        start_x: variant.start_x,
+        action_kind: kind,
+        ..Obstacle2DConfig::default()
+    })?;
+    let demonstrator = Demonstrator::new(
+        Paced {
+            inner: env
+                .demonstrator(DemonstratorConfig::default())?
+                .expert()
+                .clone(),
+            speed: variant.speed,
+        },
+        variant.demonstrator(),
+    )?;
+    let data = generate_dataset(&env, &demonstrator, n, seed)?;
+    Ok((env, data))
+}
+
+/// Obstacle2D data with seven more state features and five more action dimensions, all
+/// smooth functions of the position: a two-link arm's joint angles reaching `(x, y)` from
+/// below the arena, their sines and cosines and products, and as actions the joint-angle
+/// targets, a gripper command that closes above the obstacle, and two wrist angles.
+fn widen(data: &Dataset) -> Result<Dataset, Box<dyn std::error::Error>> {
+    const LINK: f64 = 0.8;
+    let (mut states, mut actions) = (Vec::new(), Vec::new());
+    for r in 0..data.len() {
+        let (x, y) = (data.states().get(r, 0), data.states().get(r, 1));
+        let (dx, dy) = (x - 0.5, y + 0.2);
+        let reach = (dx * dx + dy * dy).sqrt();
+        let elbow = ((reach * reach - 2.0 * LINK * LINK) / (2.0 * LINK * LINK))
+            .clamp(-1.0, 1.0)
+            .acos();
+        let shoulder = dy.atan2(dx) - (LINK * elbow.sin()).atan2(LINK + LINK * elbow.cos());
+        states.extend_from_slice(&[
+            x,
+            y,
+            shoulder,
+            elbow,
+            shoulder.sin(),
+            elbow.cos(),
+            x * y,
+            x * x,
+            (2.0 * y).sin(),
+        ]);
+        let a = data.actions().row(r);
+        actions.extend_from_slice(&[
+            a[0],
+            a[1],
+            shoulder,
+            elbow,
+            (4.0 * (y - 0.7)).tanh(),
+            0.4 * (3.0 * x + 2.0 * y).sin(),
+            0.3 * (4.0 * y).cos(),
+        ]);
+    }
+    let names = |prefix: &str, first: &[&str], n: usize| -> Vec<String> {
+        let mut v: Vec<String> = first.iter().map(|s| (*s).to_owned()).collect();
+        v.extend((first.len()..n).map(|i| format!("{prefix}{i}")));
+        v
+    };
+    Ok(Dataset::builder(
+        Matrix::new(data.len(), 9, states)?,
+        Matrix::new(data.len(), 7, actions)?,
+    )
+    .trajectory(data.trajectory().to_vec())
+    .step(data.step().to_vec())
+    .state_names(names("f", &["x", "y"], 9))
+    .action_names(names("u", &["a_x", "a_y"], 7))
+    .build()?)
+}
+
+/// The verdict on one cleaned set.
+struct Verdict {
+    /// Per action dimension: conflict set, values changed, changed outside the set.
+    per_dimension: Vec<(usize, usize, usize)>,
+    conflict_set: usize,
+    remaining: usize,
+    overcorrected: usize,
+    invented: usize,
+    stalled: usize,
+    success: bool,
+}
+
+impl Verdict {
+    fn describe(&self) -> String {
+        format!(
+            "|O| {} remaining {} overcorrected {} invented {} stalled {} (|O|, changed, outside per dimension {:?})",
+            self.conflict_set,
+            self.remaining,
+            self.overcorrected,
+            self.invented,
+            self.stalled,
+            self.per_dimension
+        )
+    }
+}
+
+/// The success rule of issue 13: `correction_outcome`'s pairs and overcorrection, with
+/// invented and stalled rows as the issue defines them (tolerance per dimension: the larger
+/// of a quarter of its standard deviation and its median change between consecutive steps;
+/// near: the larger of the pair radius and three mean step lengths; stalled: a moving row,
+/// over the velocity dimensions, rewritten below a quarter of the median movement).
+fn judge(
+    original: &Dataset,
+    cleaned: &Dataset,
+    rule: &PairRule,
+) -> Result<Verdict, Box<dyn std::error::Error>> {
+    let outcome = correction_outcome(original, cleaned, rule)?;
+    let states = concord_data::Normaliser::fit(original.states())?.apply(original.states())?;
+    let tree = concord_cluster::KdTree::new(&states)?;
+    let (a, b) = (original.actions(), cleaned.actions());
+    let mut steps = Vec::new();
+    for (_, mut rows) in original.trajectory_rows() {
+        rows.sort_by_key(|&r| original.step()[r]);
+        steps.extend(rows.windows(2).map(|w| (w[0], w[1])));
+    }
+    let summary = original.summary();
+    let tolerance: Vec<f64> = (0..a.cols())
+        .map(|k| {
+            let changes = steps
+                .iter()
+                .map(|&(p, q)| (a.get(p, k) - a.get(q, k)).abs())
+                .collect();
+            (0.25 * summary[original.state_dim() + k].std).max(median(changes))
+        })
+        .collect();
+    let near = rule.radius.max(3.0 * mean_step_length(original)?);
+    let movement = |row: &[f64]| -> f64 {
+        let dims: Vec<usize> = (0..row.len())
+            .filter(|&k| rule.velocity[k].is_some())
+            .collect();
+        let dims = if dims.is_empty() {
+            (0..row.len()).collect()
+        } else {
+            dims
+        };
+        dims.iter().map(|&k| row[k] * row[k]).sum::<f64>().sqrt()
+    };
+    let still = 0.25 * median((0..a.rows()).map(|r| movement(a.row(r))).collect());
+    let (mut invented, mut stalled) = (0, 0);
+    for r in (0..a.rows()).filter(|&r| a.row(r) != b.row(r)) {
+        let demonstrated = tree.within(states.row(r), near)?.iter().any(|nb| {
+            (0..a.cols()).all(|k| (b.get(r, k) - a.get(nb.row, k)).abs() <= tolerance[k])
+        });
+        invented += usize::from(!demonstrated);
+        stalled += usize::from(movement(a.row(r)) >= still && movement(b.row(r)) < still);
+    }
+    let o = outcome.conflict_set as f64;
+    Ok(Verdict {
+        per_dimension: outcome
+            .dimensions
+            .iter()
+            .map(|d| (d.conflict_set, d.changed, d.overcorrected))
+            .collect(),
+        conflict_set: outcome.conflict_set,
+        remaining: outcome.remaining,
+        overcorrected: outcome.overcorrected,
+        invented,
+        stalled,
+        success: outcome.remaining == 0
+            && invented == 0
+            && stalled as f64 <= 0.02 * o
+            && outcome.overcorrected as f64 <= 0.25 * o,
+    })
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+/// Raw against cleaned clones on the Obstacle2D sets of 20 demonstrations.
+fn bc_table(
+    config: &OptionClassConfig,
+    tuning: bool,
+    sets: u64,
+) -> Result<bool, Box<dyn std::error::Error>> {
+    let bc = BcConfig::default();
+    println!(
+        "BC ({} epochs), successes of 25: raw -> cleaned, continuous | rounded",
+        bc.epochs
+    );
+    let mut all = true;
+    for &seed in &seeds(tuning, sets) {
+        let variant = Variant::of(seed);
+        let (env, data) = obstacle(variant, 20, seed, ActionKind::Continuous)?;
+        let rounded = Obstacle2D::new(Obstacle2DConfig {
+            action_kind: ActionKind::Discrete,
+            ..*env.config()
+        })?;
+        let cleaned = option_classes(&data, config, &Silent)?.data;
+        let raw_policy = behavioural_cloning(&data, &bc, seed)?;
+        let clean_policy = behavioural_cloning(&cleaned, &bc, seed)?;
+        let mut cells = Vec::new();
+        for world in [&env, &rounded] {
+            let raw = evaluate(&raw_policy, world, 25, ROLLOUT_SEED)?.successes;
+            let clean = evaluate(&clean_policy, world, 25, ROLLOUT_SEED)?.successes;
+            all &= clean >= 24 && clean > raw;
+            cells.push(format!("{raw:>2} -> {clean:>2}"));
+        }
+        println!("  set {seed:>4}: {}", cells.join(" | "));
+    }
+    Ok(all)
+}

@@ -1,0 +1,809 @@
+//! Joint, trajectory-coherent, range-free resolution (the default; `docs/options.md`).
+//!
+//! 1. **Motion.** Every row's action is mapped to the state change it causes, by a ridge
+//!    regression of the next normalised state's change on the standardised joint action,
+//!    fitted over consecutive steps of the trajectories. The map is linear in the action,
+//!    so a rewritten action moves the way its demonstrator's did: the same test judges the
+//!    original and the corrected data.
+//! 2. **Conflict.** Two rows of different trajectories within `reach` mean step lengths of
+//!    each other (normalised states) conflict when both move (at least `moving` times the
+//!    median motion), their motions oppose (cosine at most `-opposition`) and they converge
+//!    (their relative motion closes the gap between them), so a policy that averages them
+//!    is pulled to the middle and stalls. Scale-free: every bar is a ratio of the data's own
+//!    motions and step lengths, no declared range is read.
+//! 3. **Classes.** Conflicting rows, and conflicting rows within `reach` of each other, form
+//!    one option class per connected region.
+//! 4. **Options.** Each trajectory's rows in a class form stretches (contiguous steps, gaps
+//!    of at most `max_gap` filled); stretches that move the same way (positive cosine of
+//!    their mean motions) are one option.
+//! 5. **Vote.** The option shown by the most trajectories in and around the class (rows
+//!    within `reach` that move its way count for it) wins; ties go to more rows, then to the
+//!    option found first.
+//! 6. **Rewrite.** In every other option's stretch, each row that does not already move the
+//!    winner's way takes the whole joint action of the nearest row (normalised states) of a
+//!    winning stretch. A value already within the data's noise of that action (per
+//!    dimension: the larger of a quarter of its standard deviation and its median change
+//!    between consecutive steps) keeps its own noise.
+//! 7. **Growth.** Conflicts are measured again on the rewritten data; the rows still in
+//!    conflict join (and merge) their classes, and steps 4-6 run again from the original
+//!    actions, until no conflict is left, nothing new joins, or `rounds` rounds ran.
+
+use concord_cluster::KdTree;
+use concord_data::{Dataset, Matrix};
+
+use crate::label::LabelReason;
+use crate::report::{BehaviourOption, Change, HistogramBin, OptionClass, ScoreStats, Stretch};
+use crate::{JointParams, OptionsError};
+
+/// What one joint pass found, over the rows of the (canonically ordered) dataset it saw.
+pub(crate) struct JointResolution {
+    /// The corrected actions.
+    pub actions: Matrix,
+    /// The option classes, with their options and winners.
+    pub classes: Vec<OptionClass>,
+    /// Every changed value.
+    pub changes: Vec<Change>,
+    /// The relabelled stretches.
+    pub stretches: Vec<Stretch>,
+    /// Per row, its conflicting partners in the original data.
+    pub partners: Vec<usize>,
+    /// Rows in conflict in the original data, ascending.
+    pub seeds: Vec<usize>,
+    /// Rows of every class, ascending.
+    pub members: Vec<usize>,
+    /// The conflict radius on normalised states.
+    pub radius: f64,
+    /// Rows that joined in growth rounds.
+    pub grown: usize,
+}
+
+/// Runs the joint resolution over `data`.
+pub(crate) fn resolve(
+    data: &Dataset,
+    states: &Matrix,
+    tree: &KdTree,
+    params: &JointParams,
+    histogram: impl Fn(&[usize], usize) -> Vec<HistogramBin>,
+) -> Result<JointResolution, OptionsError> {
+    let world = World::new(data, states, tree, params)?;
+    let n = data.len();
+    let original = data.actions();
+    let mut in_class = vec![false; n];
+    let mut sets = UnionFind::new(n);
+    let mut current = original.clone();
+    let mut plan = Plan::default();
+    let mut partners = vec![0usize; n];
+    let mut seeds = Vec::new();
+    let mut grown = 0;
+    for round in 0..params.rounds {
+        let pairs = world.conflicts(&current)?;
+        if round == 0 {
+            for &(i, j) in &pairs {
+                partners[i] += 1;
+                partners[j] += 1;
+            }
+            seeds = (0..n).filter(|&r| partners[r] > 0).collect();
+        }
+        let mut fresh = Vec::new();
+        let mut grew = false;
+        for &(i, j) in &pairs {
+            for r in [i, j] {
+                if !in_class[r] {
+                    in_class[r] = true;
+                    fresh.push(r);
+                }
+            }
+            grew |= sets.union(i, j);
+        }
+        // One region, one class: conflicting rows near each other belong together even
+        // where no pair links them directly.
+        for &r in &fresh {
+            for nb in tree.within(states.row(r), world.radius)? {
+                if in_class[nb.row] {
+                    sets.union(r, nb.row);
+                }
+            }
+        }
+        if round > 0 {
+            grown += fresh.len();
+        }
+        if !grew && fresh.is_empty() {
+            break;
+        }
+        plan = world.plan(&mut sets, &in_class)?;
+        current = plan.apply(original);
+    }
+    let names = data.action_names();
+    let mut changes = Vec::new();
+    let mut classes = Vec::new();
+    let max_partners = partners.iter().copied().max().unwrap_or(0).max(1) as f64;
+    for (id, class) in plan.classes.iter().enumerate() {
+        for &r in &class.rows {
+            for (k, name) in names.iter().enumerate() {
+                let (old, new) = (original.get(r, k), current.get(r, k));
+                if old != new {
+                    changes.push(Change {
+                        row: r,
+                        original_row: data.original_row()[r],
+                        trajectory: data.trajectory()[r],
+                        dimension: k,
+                        name: name.clone(),
+                        old,
+                        new,
+                        class: id,
+                    });
+                }
+            }
+        }
+        let mut trajectories: Vec<u32> = class.rows.iter().map(|&r| data.trajectory()[r]).collect();
+        trajectories.sort_unstable();
+        trajectories.dedup();
+        let winner = &class.options[class.winner];
+        let rejected = class
+            .options
+            .iter()
+            .filter(|o| o.id != class.winner)
+            .max_by_key(|o| (o.support, o.rows, usize::MAX - o.id))
+            .map(|o| o.mean_action.clone());
+        classes.push(OptionClass {
+            id,
+            dimensions: names.to_vec(),
+            original_rows: class.rows.iter().map(|&r| data.original_row()[r]).collect(),
+            rows: class.rows.clone(),
+            trajectories,
+            fringe_rows: class.fill,
+            histogram: (0..names.len())
+                .map(|k| histogram(&class.rows, k))
+                .collect(),
+            label: winner.mean_action.clone(),
+            rejected,
+            reason: LabelReason::Vote {
+                support: winner.support,
+                trajectories: winner.trajectories.len(),
+                options: class.options.len(),
+            },
+            scores: ScoreStats::of(
+                class
+                    .rows
+                    .iter()
+                    .map(|&r| partners[r] as f64 / max_partners),
+            ),
+            options: class.options.clone(),
+            winner: Some(class.winner),
+        });
+    }
+    changes.sort_by_key(|c| (c.row, c.dimension));
+    let mut members: Vec<usize> = plan.classes.iter().flat_map(|c| c.rows.clone()).collect();
+    members.sort_unstable();
+    Ok(JointResolution {
+        actions: current,
+        classes,
+        changes,
+        stretches: plan.stretches,
+        partners,
+        seeds,
+        members,
+        radius: world.radius,
+        grown,
+    })
+}
+
+/// The data's own scales and the motion model, fixed for the whole pass.
+struct World<'a> {
+    data: &'a Dataset,
+    states: &'a Matrix,
+    tree: &'a KdTree,
+    params: &'a JointParams,
+    /// Per row, its trajectory's rows in step order and its place there.
+    place: Vec<(usize, usize)>,
+    trajectories: Vec<Vec<usize>>,
+    /// Standardisation of each action column: mean and 1/std (0 for a constant column).
+    centre: Vec<f64>,
+    inverse_spread: Vec<f64>,
+    /// The motion map: `(action_dim + 1) x motion_dim`, row-major; `None` without
+    /// consecutive steps (the standardised action is its own motion).
+    map: Option<Vec<f64>>,
+    motion_dim: usize,
+    /// Conflict radius on normalised states.
+    radius: f64,
+    /// A row moves when its motion's norm reaches this.
+    moving: f64,
+    /// Per action dimension, the data's noise scale.
+    tolerance: Vec<f64>,
+}
+
+impl<'a> World<'a> {
+    fn new(
+        data: &'a Dataset,
+        states: &'a Matrix,
+        tree: &'a KdTree,
+        params: &'a JointParams,
+    ) -> Result<Self, OptionsError> {
+        let (n, p) = (data.len(), data.action_dim());
+        let mut trajectories: Vec<Vec<usize>> = data
+            .trajectory_rows()
+            .into_iter()
+            .map(|(_, mut rows)| {
+                rows.sort_by_key(|&r| (data.step()[r], r));
+                rows
+            })
+            .collect();
+        trajectories.sort_by_key(|rows| rows[0]);
+        let mut place = vec![(0, 0); n];
+        for (t, rows) in trajectories.iter().enumerate() {
+            for (i, &r) in rows.iter().enumerate() {
+                place[r] = (t, i);
+            }
+        }
+        let actions = data.actions();
+        let (mut centre, mut inverse_spread) = (vec![0.0; p], vec![0.0; p]);
+        for k in 0..p {
+            let mean = actions.column(k).sum::<f64>() / n as f64;
+            let var = actions.column(k).map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+            centre[k] = mean;
+            inverse_spread[k] = if var > 0.0 { 1.0 / var.sqrt() } else { 0.0 };
+        }
+        let steps: Vec<(usize, usize)> = trajectories
+            .iter()
+            .flat_map(|rows| rows.windows(2).map(|w| (w[0], w[1])))
+            .collect();
+        let mut world = Self {
+            data,
+            states,
+            tree,
+            params,
+            place,
+            trajectories,
+            centre,
+            inverse_spread,
+            map: None,
+            motion_dim: p,
+            radius: 0.0,
+            moving: 0.0,
+            tolerance: vec![0.0; p],
+        };
+        let step_length = if steps.is_empty() {
+            tree.mean_nn_distance()?
+        } else {
+            world.map = Some(world.fit_motion(&steps));
+            world.motion_dim = data.state_dim();
+            steps
+                .iter()
+                .map(|&(a, b)| distance(states.row(a), states.row(b)))
+                .sum::<f64>()
+                / steps.len() as f64
+        };
+        world.radius = params.reach * step_length;
+        let norms: Vec<f64> = (0..n)
+            .map(|r| norm(&world.motion(actions.row(r))))
+            .collect();
+        world.moving = params.moving * median(norms);
+        world.tolerance = (0..p)
+            .map(|k| {
+                let changes = steps
+                    .iter()
+                    .map(|&(a, b)| (actions.get(a, k) - actions.get(b, k)).abs())
+                    .collect();
+                (0.25 / world.inverse_spread[k].max(f64::MIN_POSITIVE)).max(median(changes))
+            })
+            .map(|t| if t.is_finite() { t } else { 0.0 })
+            .collect();
+        Ok(world)
+    }
+
+    /// Ridge regression of the normalised state change on `[standardised action, 1]`.
+    fn fit_motion(&self, steps: &[(usize, usize)]) -> Vec<f64> {
+        let (p, d) = (self.data.action_dim() + 1, self.data.state_dim());
+        let mut gram = vec![0.0; p * p];
+        let mut cross = vec![0.0; p * d];
+        let mut x = vec![0.0; p];
+        for &(a, b) in steps {
+            self.features(self.data.actions().row(a), &mut x);
+            for i in 0..p {
+                for j in 0..p {
+                    gram[i * p + j] += x[i] * x[j];
+                }
+                for c in 0..d {
+                    cross[i * d + c] += x[i] * (self.states.get(b, c) - self.states.get(a, c));
+                }
+            }
+        }
+        // A small ridge keeps collinear action columns (one-hot, functions of each other)
+        // from making the system singular; it is relative to the data's own scale.
+        let ridge = 1e-6 * steps.len() as f64;
+        for i in 0..p {
+            gram[i * p + i] += ridge;
+        }
+        solve_spd(&mut gram, &mut cross, p, d);
+        cross
+    }
+
+    fn features(&self, action: &[f64], out: &mut [f64]) {
+        for (k, &v) in action.iter().enumerate() {
+            out[k] = (v - self.centre[k]) * self.inverse_spread[k];
+        }
+        out[action.len()] = 1.0;
+    }
+
+    /// The state change `action` causes (normalised states), or the standardised action.
+    fn motion(&self, action: &[f64]) -> Vec<f64> {
+        let p = action.len() + 1;
+        let mut x = vec![0.0; p];
+        self.features(action, &mut x);
+        match &self.map {
+            None => x[..action.len()].to_vec(),
+            Some(map) => {
+                let d = self.motion_dim;
+                (0..d)
+                    .map(|c| (0..p).map(|i| x[i] * map[i * d + c]).sum())
+                    .collect()
+            }
+        }
+    }
+
+    fn motions(&self, actions: &Matrix) -> Vec<Vec<f64>> {
+        (0..actions.rows())
+            .map(|r| self.motion(actions.row(r)))
+            .collect()
+    }
+
+    /// Conflicting pairs `(i, j)`, `i < j`, under `actions`, ascending.
+    fn conflicts(&self, actions: &Matrix) -> Result<Vec<(usize, usize)>, OptionsError> {
+        let motion = self.motions(actions);
+        let moving: Vec<bool> = motion.iter().map(|m| norm(m) >= self.moving).collect();
+        let traj = self.data.trajectory();
+        let mut pairs = Vec::new();
+        for i in 0..actions.rows() {
+            if !moving[i] {
+                continue;
+            }
+            for nb in self.tree.within(self.states.row(i), self.radius)? {
+                let j = nb.row;
+                if j <= i || !moving[j] || traj[i] == traj[j] {
+                    continue;
+                }
+                let (mi, mj) = (&motion[i], &motion[j]);
+                if cosine(mi, mj) > -self.params.opposition {
+                    continue;
+                }
+                // Converging: the relative motion closes the gap `s_j - s_i`.
+                let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
+                    .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
+                    .sum();
+                if closing < 0.0 || (self.map.is_none() && nb.distance == 0.0) {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        pairs.sort_unstable();
+        Ok(pairs)
+    }
+
+    /// Classes, options, winners and rewrites for the current membership, from the original
+    /// actions.
+    fn plan(&self, sets: &mut UnionFind, in_class: &[bool]) -> Result<Plan, OptionsError> {
+        let n = self.data.len();
+        let original = self.data.actions();
+        let motion = self.motions(original);
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        let mut slot = vec![usize::MAX; n];
+        for r in (0..n).filter(|&r| in_class[r]) {
+            let root = sets.find(r);
+            if slot[root] == usize::MAX {
+                slot[root] = groups.len();
+                groups.push(Vec::new());
+            }
+            groups[slot[root]].push(r);
+        }
+        let mut owner: Vec<Option<usize>> = vec![None; n];
+        for (g, rows) in groups.iter().enumerate() {
+            rows.iter().for_each(|&r| owner[r] = Some(g));
+        }
+        let mut plan = Plan::default();
+        for (g, rows) in groups.iter().enumerate() {
+            if let Some(class) = self.class(g, rows, &owner, &motion, &mut plan)? {
+                plan.classes.push(class);
+            }
+        }
+        Ok(plan)
+    }
+
+    /// One class: its stretches, options, winner and rewrites (added to `plan`); `None` when
+    /// its stretches show one behaviour only.
+    fn class(
+        &self,
+        group: usize,
+        rows: &[usize],
+        owner: &[Option<usize>],
+        motion: &[Vec<f64>],
+        plan: &mut Plan,
+    ) -> Result<Option<PlannedClass>, OptionsError> {
+        let original = self.data.actions();
+        let step = self.data.step();
+        // Stretches: per trajectory, runs of class rows with gaps of at most `max_gap`
+        // steps, the gaps filled with the trajectory's rows no other class owns.
+        let mut by_trajectory: Vec<(usize, Vec<usize>)> = Vec::new();
+        for &r in rows {
+            let (t, i) = self.place[r];
+            match by_trajectory.iter_mut().find(|(tt, _)| *tt == t) {
+                Some((_, places)) => places.push(i),
+                None => by_trajectory.push((t, vec![i])),
+            }
+        }
+        let mut stretches: Vec<Vec<usize>> = Vec::new();
+        let mut fill = 0;
+        for (t, mut places) in by_trajectory {
+            places.sort_unstable();
+            let traj = &self.trajectories[t];
+            let mut run: Vec<usize> = vec![traj[places[0]]];
+            for w in places.windows(2) {
+                let gap = step[traj[w[1]]].saturating_sub(step[traj[w[0]]]);
+                let fillable = (w[0] + 1..w[1]).all(|i| owner[traj[i]].is_none_or(|o| o == group));
+                if gap <= self.params.max_gap + 1 && fillable {
+                    for i in w[0] + 1..=w[1] {
+                        if owner[traj[i]].is_none() {
+                            fill += 1;
+                        }
+                        run.push(traj[i]);
+                    }
+                } else {
+                    stretches.push(std::mem::take(&mut run));
+                    run.push(traj[w[1]]);
+                }
+            }
+            stretches.push(run);
+        }
+        stretches.sort_by_key(|s| s[0]);
+        // Options: stretches whose mean motions point the same way.
+        let mut directions: Vec<Vec<f64>> = Vec::new();
+        let mut option_of = Vec::with_capacity(stretches.len());
+        let mut order: Vec<usize> = (0..stretches.len()).collect();
+        order.sort_by_key(|&s| (usize::MAX - stretches[s].len(), stretches[s][0]));
+        let mut assigned = vec![0usize; stretches.len()];
+        for &s in &order {
+            let mean = mean_of(
+                stretches[s].iter().map(|&r| motion[r].as_slice()),
+                self.motion_dim,
+            );
+            let best = directions
+                .iter()
+                .enumerate()
+                .map(|(o, d)| (o, cosine(&mean, d)))
+                .filter(|&(_, c)| c > 0.0)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let o = match best {
+                Some((o, _)) => {
+                    let len = stretches[s].len() as f64;
+                    directions[o]
+                        .iter_mut()
+                        .zip(&mean)
+                        .for_each(|(d, m)| *d += len * m);
+                    o
+                }
+                None => {
+                    let len = stretches[s].len() as f64;
+                    directions.push(mean.iter().map(|m| len * m).collect());
+                    directions.len() - 1
+                }
+            };
+            assigned[s] = o;
+        }
+        option_of.extend(assigned);
+        if directions.len() < 2 {
+            return Ok(None);
+        }
+        let best_option = |m: &[f64]| {
+            directions
+                .iter()
+                .enumerate()
+                .map(|(o, d)| (o, cosine(m, d)))
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+                .filter(|&(_, c)| c > 0.0)
+                .map(|(o, _)| o)
+        };
+        // The vote: trajectories of each option's stretches, and those of the moving rows
+        // around the class that move an option's way.
+        let mut voters: Vec<Vec<u32>> = vec![Vec::new(); directions.len()];
+        let traj = self.data.trajectory();
+        for (s, rows) in stretches.iter().enumerate() {
+            voters[option_of[s]].push(traj[rows[0]]);
+        }
+        let member: std::collections::HashSet<usize> =
+            stretches.iter().flatten().copied().collect();
+        for &r in rows {
+            for nb in self.tree.within(self.states.row(r), self.radius)? {
+                let j = nb.row;
+                if member.contains(&j) || norm(&motion[j]) < self.moving {
+                    continue;
+                }
+                if let Some(o) = best_option(&motion[j]) {
+                    voters[o].push(traj[j]);
+                }
+            }
+        }
+        let mut options: Vec<BehaviourOption> = Vec::with_capacity(directions.len());
+        for (o, voters) in voters.iter_mut().enumerate() {
+            voters.sort_unstable();
+            voters.dedup();
+            let own: Vec<usize> = stretches
+                .iter()
+                .enumerate()
+                .filter(|&(s, _)| option_of[s] == o)
+                .flat_map(|(_, rows)| rows.iter().copied())
+                .collect();
+            let mut trajectories: Vec<u32> = own.iter().map(|&r| traj[r]).collect();
+            trajectories.sort_unstable();
+            trajectories.dedup();
+            options.push(BehaviourOption {
+                id: o,
+                trajectories,
+                rows: own.len(),
+                mean_action: mean_of(own.iter().map(|&r| original.row(r)), original.cols()),
+                support: voters.len(),
+            });
+        }
+        let winner = options
+            .iter()
+            .max_by_key(|o| (o.support, o.rows, usize::MAX - o.id))
+            .map(|o| o.id)
+            .unwrap_or(0);
+        // The winner's rows that move its way: the actions a rewrite may copy.
+        let sources: Vec<usize> = stretches
+            .iter()
+            .enumerate()
+            .filter(|&(s, _)| option_of[s] == winner)
+            .flat_map(|(_, rows)| rows.iter().copied())
+            .filter(|&r| norm(&motion[r]) >= self.moving && best_option(&motion[r]) == Some(winner))
+            .collect();
+        if sources.is_empty() {
+            return Ok(None);
+        }
+        let source_tree = KdTree::new(&self.states.select_rows(&sources))?;
+        let class_id = plan.classes.len();
+        let mut class_rows: Vec<usize> = member.iter().copied().collect();
+        class_rows.sort_unstable();
+        for (s, rows) in stretches.iter().enumerate() {
+            let from = option_of[s];
+            if from == winner {
+                continue;
+            }
+            let mut rewritten = 0;
+            for &r in rows {
+                // Only what opposes the winner is the conflict; a row that goes forward
+                // like every option keeps its action.
+                if cosine(&motion[r], &directions[winner]) > -self.params.opposition {
+                    continue;
+                }
+                let Some(source) = self.source(r, &source_tree, &sources)? else {
+                    continue;
+                };
+                let new: Vec<f64> = (0..original.cols())
+                    .map(|k| {
+                        let (own, theirs) = (original.get(r, k), original.get(source, k));
+                        // Within the data's noise of the winner's action: keep the row's own.
+                        if (own - theirs).abs() <= self.tolerance[k] {
+                            own
+                        } else {
+                            theirs
+                        }
+                    })
+                    .collect();
+                if new.iter().zip(original.row(r)).any(|(a, b)| a != b) {
+                    rewritten += 1;
+                    plan.rewrites.push((r, new));
+                }
+            }
+            plan.stretches.push(Stretch {
+                class: class_id,
+                trajectory: traj[rows[0]],
+                first_step: step[rows[0]],
+                last_step: step[rows[rows.len() - 1]],
+                rows: rows.clone(),
+                from_option: from,
+                to_option: winner,
+                rewritten,
+            });
+        }
+        Ok(Some(PlannedClass {
+            rows: class_rows,
+            fill,
+            options,
+            winner,
+        }))
+    }
+}
+
+impl World<'_> {
+    /// The winner's row whose action replaces row `r`'s: among the winner's rows within twice
+    /// the conflict radius (none when there is none: no row is given an action demonstrated
+    /// far from its state), the one that differs from `r`'s own
+    /// action in the fewest dimensions beyond the data's noise, then the nearest. So a
+    /// rewrite changes what the conflict is about and keeps what all options share.
+    fn source(
+        &self,
+        r: usize,
+        tree: &KdTree,
+        sources: &[usize],
+    ) -> Result<Option<usize>, OptionsError> {
+        let candidates = tree.within(self.states.row(r), 2.0 * self.radius)?;
+        let actions = self.data.actions();
+        let differing = |s: usize| {
+            (0..actions.cols())
+                .filter(|&k| (actions.get(r, k) - actions.get(s, k)).abs() > self.tolerance[k])
+                .count()
+        };
+        Ok(candidates
+            .iter()
+            .map(|nb| (differing(sources[nb.row]), nb.distance, sources[nb.row]))
+            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
+            .map(|(_, _, s)| s))
+    }
+}
+
+/// The classes of one round and the rewrites they imply.
+#[derive(Default)]
+struct Plan {
+    classes: Vec<PlannedClass>,
+    stretches: Vec<Stretch>,
+    rewrites: Vec<(usize, Vec<f64>)>,
+}
+
+impl Plan {
+    fn apply(&self, original: &Matrix) -> Matrix {
+        let mut out = original.clone();
+        for (r, action) in &self.rewrites {
+            for (k, &v) in action.iter().enumerate() {
+                out.set(*r, k, v);
+            }
+        }
+        out
+    }
+}
+
+struct PlannedClass {
+    rows: Vec<usize>,
+    fill: usize,
+    options: Vec<BehaviourOption>,
+    winner: usize,
+}
+
+/// Disjoint sets over row indices (union by size, path halving).
+struct UnionFind {
+    parent: Vec<usize>,
+    size: Vec<usize>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n).collect(),
+            size: vec![1; n],
+        }
+    }
+
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+
+    /// Joins the sets of `a` and `b`; whether they were apart.
+    fn union(&mut self, a: usize, b: usize) -> bool {
+        let (mut a, mut b) = (self.find(a), self.find(b));
+        if a == b {
+            return false;
+        }
+        if self.size[a] < self.size[b] {
+            std::mem::swap(&mut a, &mut b);
+        }
+        self.parent[b] = a;
+        self.size[a] += self.size[b];
+        true
+    }
+}
+
+/// Solves `A X = B` in place for a symmetric positive definite `A` (`p x p`) and `B`
+/// (`p x d`), by Cholesky; `B` holds `X` afterwards.
+fn solve_spd(a: &mut [f64], b: &mut [f64], p: usize, d: usize) {
+    for j in 0..p {
+        let mut diag = a[j * p + j];
+        for k in 0..j {
+            diag -= a[j * p + k] * a[j * p + k];
+        }
+        let diag = diag.max(f64::MIN_POSITIVE).sqrt();
+        a[j * p + j] = diag;
+        for i in j + 1..p {
+            let mut v = a[i * p + j];
+            for k in 0..j {
+                v -= a[i * p + k] * a[j * p + k];
+            }
+            a[i * p + j] = v / diag;
+        }
+    }
+    for c in 0..d {
+        for i in 0..p {
+            let mut v = b[i * d + c];
+            for k in 0..i {
+                v -= a[i * p + k] * b[k * d + c];
+            }
+            b[i * d + c] = v / a[i * p + i];
+        }
+        for i in (0..p).rev() {
+            let mut v = b[i * d + c];
+            for k in i + 1..p {
+                v -= a[k * p + i] * b[k * d + c];
+            }
+            b[i * d + c] = v / a[i * p + i];
+        }
+    }
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    a.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    let (na, nb) = (norm(a), norm(b));
+    if na == 0.0 || nb == 0.0 {
+        return 0.0;
+    }
+    a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / (na * nb)
+}
+
+fn mean_of<'v>(rows: impl Iterator<Item = &'v [f64]>, width: usize) -> Vec<f64> {
+    let mut sum = vec![0.0; width];
+    let mut n = 0usize;
+    for row in rows {
+        sum.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+        n += 1;
+    }
+    sum.iter().map(|s| s / n.max(1) as f64).collect()
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_small_system() {
+        // [[4, 2], [2, 3]] x = [2, 1] -> x = [0.5, 0].
+        let mut a = vec![4.0, 2.0, 2.0, 3.0];
+        let mut b = vec![2.0, 1.0];
+        solve_spd(&mut a, &mut b, 2, 1);
+        assert!((b[0] - 0.5).abs() < 1e-12 && b[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn union_find_joins_sets() {
+        let mut u = UnionFind::new(4);
+        assert!(u.union(0, 1));
+        assert!(!u.union(1, 0));
+        assert!(u.union(2, 3));
+        assert_ne!(u.find(0), u.find(2));
+        u.union(1, 3);
+        assert_eq!(u.find(0), u.find(2));
+    }
+}
