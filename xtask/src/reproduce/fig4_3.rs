@@ -9,11 +9,11 @@
 use concord_cluster::{Grid, Kde, KdeConfig, PeakOptions, find_peaks};
 use concord_options::LabelSelector;
 use concord_plot::{Axis, Colour, Figure, Layer, Panel};
-use serde_json::{Value, json};
+use serde_json::json;
 
 use super::figkit::median;
 use super::oc_figures::{Operation, obstacle_ue, points, round};
-use super::{Check, Configuration, Options, Recorded, Reproduced};
+use super::{Check, Configuration, ConfigurationPart, Options, Recorded, Reproduced};
 
 /// The lateral action.
 const K: usize = 0;
@@ -76,10 +76,7 @@ fn density(
 }
 
 /// One configuration's densities: its checks, recorded values, data and panels.
-fn judged(
-    op: &Operation,
-    configuration: Configuration,
-) -> Result<(Vec<Check>, Vec<Recorded>, Value, Vec<Panel>), String> {
+fn judged(op: &Operation, configuration: Configuration) -> Result<ConfigurationPart, String> {
     let run = &op.run;
     let name = run.data.action_names()[K].clone();
     let bounds = run.data.action_space().dims()[K].bounds();

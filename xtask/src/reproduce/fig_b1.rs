@@ -24,14 +24,14 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use concord_options::{Cleaned, OptionClassConfig, PairRule, option_classes};
-use concord_plot::{Figure, Layer, Panel};
+use concord_plot::{Figure, Layer};
 use serde_json::{Value, json};
 
 use super::oc_figures::{
     self, action_panel, cached, changed_layer, changed_rows, conflict_rows, normalised_scores,
     round, score_scale, state_panel,
 };
-use super::{Check, Configuration, Options, Recorded, Reproduced};
+use super::{Check, Configuration, ConfigurationPart, Options, Recorded, Reproduced};
 
 /// The lateral action.
 pub(super) const K: usize = 0;
@@ -221,7 +221,7 @@ fn judged(
     rule: &PairRule,
     configuration: Configuration,
     quick: bool,
-) -> Result<(Vec<Check>, Vec<Recorded>, Value, Vec<Panel>), String> {
+) -> Result<ConfigurationPart, String> {
     let c = configuration.name();
     let passes = own_passes(mm, quick, configuration)?;
     // Pass 2 runs on pass 1's output, which has the same rows: both score maps are per row

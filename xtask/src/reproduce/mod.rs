@@ -154,6 +154,10 @@ impl Recorded {
     }
 }
 
+/// One configuration's part of a figure: its checks, its recorded values, its
+/// `data.configurations` entry and its panels.
+type ConfigurationPart = (Vec<Check>, Vec<Recorded>, Value, Vec<concord_plot::Panel>);
+
 /// What a reproduction returns: its parameters, its data (a Chapter 4 reproduction's per
 /// configuration under `configurations.thesis` and `configurations.default`), the figure
 /// drawn from that data (for the thesis' figures; tables have none), its checks and the

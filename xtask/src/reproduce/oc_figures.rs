@@ -523,7 +523,7 @@ pub fn reach_outline(env: &concord_envs::Reach3D) -> Vec<Layer> {
     let ([gx, gy, _], r) = (c.goal_centre, c.goal_radius);
     let circle: Vec<(f64, f64)> = (0..=32)
         .map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / 32.0;
+            let a = std::f64::consts::TAU * f64::from(i) / 32.0;
             (round(gx + r * a.cos()), round(gy + r * a.sin()))
         })
         .collect();

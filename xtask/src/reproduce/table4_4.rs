@@ -144,7 +144,7 @@ fn runs_of(
 }
 
 /// Successes of `mode` per dataset seed, in `seeds`' order.
-fn per_set(runs: &[Run], seeds: &[u64], mode: fn(&Run) -> &Verdict) -> Vec<usize> {
+fn per_set(runs: &[Run], seeds: &[u64], mode: Mode) -> Vec<usize> {
     seeds
         .iter()
         .map(|&s| {
@@ -154,6 +154,9 @@ fn per_set(runs: &[Run], seeds: &[u64], mode: fn(&Run) -> &Verdict) -> Vec<usize
         })
         .collect()
 }
+
+/// Which mode's verdict of a run a count takes.
+type Mode = fn(&Run) -> &Verdict;
 
 fn single_mode(r: &Run) -> &Verdict {
     &r.single
@@ -198,7 +201,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
         let runs = runs_of(configuration, &selected, detector_seeds)?;
-        let modes: [(&str, fn(&Run) -> &Verdict, &[usize; 5]); 2] = [
+        let modes: [(&str, Mode, &[usize; 5]); 2] = [
             ("single-run", single_mode, &THESIS_SINGLE),
             ("iterative", iterative_mode, &THESIS_ITERATIVE),
         ];
