@@ -91,9 +91,7 @@ fn panels(ops: [&Operation; 2]) -> Result<Vec<Panel>, String> {
             )?);
         }
     }
-    for panel in &mut panels {
-        panel.layers.extend(ops[0].outline.iter().cloned());
-    }
+    oc_figures::draw_over(&mut panels, &ops[0].outline);
     Ok(panels)
 }
 

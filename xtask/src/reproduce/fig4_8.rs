@@ -158,10 +158,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         configurations.insert(configuration.name().into(), d);
         panels.extend(p);
     }
-    let outline = obstacle_outline(&env);
-    for panel in &mut panels {
-        panel.layers.extend(outline.iter().cloned());
-    }
+    oc_figures::draw_over(&mut panels, &obstacle_outline(&env));
     Ok(Reproduced {
         parameters: json!({
             "environment": "Obstacle2D (default config)",

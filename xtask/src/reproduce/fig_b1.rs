@@ -70,6 +70,19 @@ const MODES: [Mode; 3] = [
     },
 ];
 
+impl Mode {
+    /// The world of this mode: the default arena with its obstacle and start interval.
+    fn world(&self) -> Result<Obstacle2D, String> {
+        Obstacle2D::new(Obstacle2DConfig {
+            obstacle_centre: self.centre,
+            obstacle_half_width: self.half_width,
+            start_x: self.start_x,
+            ..Obstacle2DConfig::default()
+        })
+        .map_err(|e| e.to_string())
+    }
+}
+
 /// The multi-modal dataset, the environment whose spec it shares, and each row's mode.
 pub(super) struct MultiModal {
     pub data: Dataset,
@@ -84,13 +97,7 @@ pub(super) fn multimodal() -> Result<MultiModal, String> {
     let mut modes = Vec::new();
     let mut env = None;
     for (m, mode) in MODES.iter().enumerate() {
-        let world = Obstacle2D::new(Obstacle2DConfig {
-            obstacle_centre: mode.centre,
-            obstacle_half_width: mode.half_width,
-            start_x: mode.start_x,
-            ..Obstacle2DConfig::default()
-        })
-        .map_err(|e| e.to_string())?;
+        let world = mode.world()?;
         for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
             let fixed = world
                 .demonstrator(DemonstratorConfig::fixed(side))
@@ -185,14 +192,7 @@ pub(super) fn own_passes(
 pub(super) fn outline() -> Result<Vec<Layer>, String> {
     let mut layers = Vec::new();
     for mode in &MODES {
-        let world = Obstacle2D::new(Obstacle2DConfig {
-            obstacle_centre: mode.centre,
-            obstacle_half_width: mode.half_width,
-            start_x: mode.start_x,
-            ..Obstacle2DConfig::default()
-        })
-        .map_err(|e| e.to_string())?;
-        let mut drawn = oc_figures::obstacle_outline(&world);
+        let mut drawn = oc_figures::obstacle_outline(&mode.world()?);
         if !layers.is_empty() {
             drawn.truncate(1);
         }
@@ -352,10 +352,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         configurations.insert(configuration.name().into(), d);
         panels.extend(p);
     }
-    let outline = outline()?;
-    for panel in &mut panels {
-        panel.layers.extend(outline.iter().cloned());
-    }
+    oc_figures::draw_over(&mut panels, &outline()?);
     Ok(Reproduced {
         parameters: parameters(options.quick, "thesis: Fixed(0.5); default: Auto (Otsu)", 2),
         data: json!({

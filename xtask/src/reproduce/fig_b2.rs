@@ -107,10 +107,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         configurations.insert(configuration.name().into(), d);
         panels.extend(p);
     }
-    let outline = outline()?;
-    for panel in &mut panels {
-        panel.layers.extend(outline.iter().cloned());
-    }
+    oc_figures::draw_over(&mut panels, &outline()?);
     Ok(Reproduced {
         parameters: parameters(options.quick, &format!("Fixed({THRESHOLD})"), PASSES),
         data: json!({

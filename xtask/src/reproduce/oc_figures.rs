@@ -463,9 +463,7 @@ impl Operation {
                 GRID,
             )?,
         ];
-        for panel in &mut panels {
-            panel.layers.extend(self.outline.iter().cloned());
-        }
+        draw_over(&mut panels, &self.outline);
         Ok(panels)
     }
 }
@@ -483,6 +481,13 @@ pub fn changed_layer(data: &Dataset, rows: &[usize]) -> Layer {
         &y,
         Colour::Black,
     )
+}
+
+/// Draws `outline` (a world's obstacle and goal) over every panel of `panels`.
+pub fn draw_over(panels: &mut [Panel], outline: &[Layer]) {
+    for panel in panels {
+        panel.layers.extend(outline.iter().cloned());
+    }
 }
 
 /// An axis-aligned rectangle's outline.
