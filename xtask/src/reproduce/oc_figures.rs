@@ -463,9 +463,7 @@ impl Operation {
                 GRID,
             )?,
         ];
-        for panel in &mut panels {
-            panel.layers.extend(self.outline.iter().cloned());
-        }
+        draw_over(&mut panels, &self.outline);
         Ok(panels)
     }
 }
@@ -483,6 +481,13 @@ pub fn changed_layer(data: &Dataset, rows: &[usize]) -> Layer {
         &y,
         Colour::Black,
     )
+}
+
+/// Draws `outline` (a world's obstacle and goal) over every panel of `panels`.
+pub fn draw_over(panels: &mut [Panel], outline: &[Layer]) {
+    for panel in panels {
+        panel.layers.extend(outline.iter().cloned());
+    }
 }
 
 /// An axis-aligned rectangle's outline.
@@ -523,7 +528,7 @@ pub fn reach_outline(env: &concord_envs::Reach3D) -> Vec<Layer> {
     let ([gx, gy, _], r) = (c.goal_centre, c.goal_radius);
     let circle: Vec<(f64, f64)> = (0..=32)
         .map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / 32.0;
+            let a = std::f64::consts::TAU * f64::from(i) / 32.0;
             (round(gx + r * a.cos()), round(gy + r * a.sin()))
         })
         .collect();
