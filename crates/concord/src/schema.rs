@@ -142,6 +142,15 @@ pub enum Reason {
         /// Rows carrying it.
         count: usize,
     },
+    /// The behaviour most trajectories in the class showed (joint resolution).
+    Vote {
+        /// Trajectories that voted for the winner.
+        support: usize,
+        /// Trajectories whose stretch in the class shows the winner.
+        trajectories: usize,
+        /// Options the class has.
+        options: usize,
+    },
 }
 
 /// One changed value.
@@ -258,6 +267,15 @@ impl From<&LabelReason> for Reason {
             LabelReason::LeastUncertain { uncertainty, count } => Reason::LeastUncertain {
                 uncertainty: *uncertainty,
                 count: *count,
+            },
+            LabelReason::Vote {
+                support,
+                trajectories,
+                options,
+            } => Reason::Vote {
+                support: *support,
+                trajectories: *trajectories,
+                options: *options,
             },
         }
     }
