@@ -547,14 +547,15 @@ impl<'a> World<'a> {
             .max_by_key(|o| (o.support, o.rows, usize::MAX - o.id))
             .map(|o| o.id)
             .unwrap_or(0);
-        // The winner's rows that move its way: the actions a rewrite may copy.
-        let sources: Vec<usize> = stretches
-            .iter()
-            .enumerate()
-            .filter(|&(s, _)| option_of[s] == winner)
-            .flat_map(|(_, rows)| rows.iter().copied())
-            .filter(|&r| norm(&motion[r]) >= self.moving && best_option(&motion[r]) == Some(winner))
-            .collect();
+        // The rows that move the winner's way, in its stretches or anywhere else (a
+        // demonstrator of the winning option just outside the class): the actions a rewrite
+        // may copy.
+        let winner_like = |r: usize| {
+            norm(&motion[r]) >= self.moving
+                && best_option(&motion[r]) == Some(winner)
+                && cosine(&motion[r], &directions[winner]) >= self.params.opposition
+        };
+        let sources: Vec<usize> = (0..motion.len()).filter(|&r| winner_like(r)).collect();
         if sources.is_empty() {
             return Ok(None);
         }
