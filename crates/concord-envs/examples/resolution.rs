@@ -5,7 +5,12 @@
 //!
 //! ```text
 //! cargo run --release -p concord-envs --example resolution -- [tuning|evaluation] [SETS] [bc]
+//! cargo run --release -p concord-envs --example resolution -- time
 //! ```
+//!
+//! `KEY=VALUE` arguments override the joint settings (`reach`, `opposition`, `moving`,
+//! `max_gap`, `rounds`; for tuning sweeps) and `only=TEXT` runs the families whose name
+//! contains `TEXT`. `time` times one single pass over ~2,000 rows, thesis rule and joint.
 //!
 //! Seeds (docs/options.md): tuning sets are 1001..=1020, evaluation sets 1..=20 (1-5 are
 //! the benchmark suite's). Defaults are chosen on tuning sets only. `SETS` (default 20)
@@ -41,6 +46,15 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let tuning = args.iter().any(|a| a == "tuning");
     let bc = args.iter().any(|a| a == "bc");
+    if args.iter().any(|a| a == "time") {
+        return match time_single_pass() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(err) => {
+                eprintln!("resolution: {err}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let sets = args
         .iter()
         .find_map(|a| a.parse::<u64>().ok())
@@ -77,6 +91,38 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// One single-run pass over about 2,000 Obstacle2D rows (the data of `cargo xtask bench
+/// options`: SPEC demonstrators, seed 1), with the thesis' rule (the default before the joint
+/// resolution) and with the joint default, timed in the same run.
+fn time_single_pass() -> Result<(), Box<dyn std::error::Error>> {
+    let env = Obstacle2D::new(Obstacle2DConfig::default())?;
+    let data = generate_dataset(
+        &env,
+        &env.demonstrator(DemonstratorConfig::default())?,
+        42,
+        1,
+    )?;
+    for (name, resolution) in [
+        ("thesis", Resolution::Thesis),
+        ("joint", Resolution::default()),
+    ] {
+        let config = OptionClassConfig {
+            resolution,
+            ..OptionClassConfig::default()
+        };
+        let start = std::time::Instant::now();
+        let cleaned = option_classes(&data, &config, &Silent)?;
+        println!(
+            "{name}: {} rows, {:.3} s, {} classes, {} changes",
+            data.len(),
+            start.elapsed().as_secs_f64(),
+            cleaned.report.classes.len(),
+            cleaned.report.changes.len()
+        );
+    }
+    Ok(())
 }
 
 /// The seeds of a split.

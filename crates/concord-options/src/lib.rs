@@ -1,7 +1,18 @@
 //! The Option Class algorithm (Chernova & Veloso 2008, as extended in the thesis' Chapter 4):
 //! find the clusters of conflicting demonstrations and give each one consistent label.
 //!
-//! A pass over a dataset runs six steps (SPEC §7):
+//! By default ([`Resolution::Joint`], `docs/options.md`) a pass needs no declared action range
+//! and no detector network: it maps each joint action to the state change it causes (a ridge
+//! regression fitted on the trajectories' own steps), finds rows of different trajectories
+//! within [`JointParams::reach`] mean step lengths that move in opposing, converging
+//! directions, makes one option class per such region, groups each trajectory's contiguous
+//! stretch in the class into options by direction, lets the option shown by the most
+//! trajectories in and around the class win, and rewrites every losing stretch row with the
+//! whole joint action of a nearby row that moves the winner's way (values already within the
+//! data's noise keep their own), growing the classes until no conflict is left. The report
+//! lists the classes' [`BehaviourOption`]s and winner and every relabelled [`Stretch`].
+//!
+//! With [`Resolution::Thesis`] a pass runs the thesis' six steps (SPEC §7):
 //! 1. score every row, per action dimension, with a [`Detector`] — by default the
 //!    heteroscedastic split network's predicted variance, high where demonstrations of the
 //!    same situation disagree;
@@ -64,7 +75,7 @@
 //! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.20 s with the
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
-//! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
+//! Main items: [`OptionClassConfig`] ([`Resolution`], [`JointParams`], [`Detector`], [`Threshold`], [`LabelSelector`],
 //! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data, its
 //! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s, the per-row [`RowScores`] —
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each

@@ -1,6 +1,6 @@
-//! `bench options`: wall time of the Option Class step with the default (split-network)
-//! detector: one single-run pass on 2,000 and 20,000 rows of Obstacle2D demonstrations (2-D
-//! states, 2-D actions), and one iterative pass after a new trajectory joins 2,000 rows — the
+//! `bench options`: wall time of the Option Class step with the default (joint) resolution:
+//! one single-run pass on 2,000 and 20,000 rows of Obstacle2D demonstrations (2-D states,
+//! 2-D actions), and one iterative pass after a new trajectory joins 2,000 rows — the
 //! time a teacher in the interactive loop waits.
 
 use concord_data::Dataset;
@@ -74,7 +74,7 @@ pub fn run(options: &Options) -> Result<Value, String> {
         first.elapsed.as_secs_f64()
     );
     Ok(json!({
-        "detector": "split-net variance (default OptionClassConfig)",
+        "resolution": "joint (default OptionClassConfig)",
         "single_run": single,
         "iterative": {
             "rows_before": base.len(),
