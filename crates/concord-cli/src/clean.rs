@@ -39,8 +39,8 @@ use concord_data::io::{ensure_not_input, write_with};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
     CorrectionReport, Detector, EpisodeConflict, IterativeCleaner, LabelSelector,
-    OptionClassConfig, OptionsError, Outcome, PairRule, Replacement, Split, Strategy, Threshold,
-    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
+    OptionClassConfig, OptionsError, Outcome, PairRule, Replacement, Resolution, Split, Strategy,
+    Threshold, correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
     mean_step_length, option_classes, resolve,
 };
 use serde::Serialize;
@@ -82,6 +82,16 @@ pub enum ResolveArg {
     DropEpisodes,
 }
 
+/// The resolution algorithm, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolutionArg {
+    /// Joint, trajectory-coherent, range-free: one demonstrated behaviour per conflict
+    /// region (docs/options.md). Ignores the thesis-only flags.
+    Joint,
+    /// The thesis' rule (SPEC §7): --detector, --threshold, --mf, --select, --replacement.
+    Thesis,
+}
+
 /// The label selector, by command-line name.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SelectArg {
@@ -102,7 +112,10 @@ pub struct CleanArgs {
     /// `<OUT stem>.changes.csv` and `<OUT stem>.report.json` beside it.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// How rows are scored.
+    /// The resolution algorithm.
+    #[arg(long, value_enum, default_value = "joint")]
+    resolution: ResolutionArg,
+    /// How rows are scored (--resolution thesis).
     #[arg(long, value_enum, default_value = "ue")]
     detector: DetectorArg,
     /// Threshold on normalised scores in [0, 1], or 'auto' (Otsu).
@@ -246,6 +259,10 @@ fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
         })?),
     };
     let config = OptionClassConfig {
+        resolution: match args.resolution {
+            ResolutionArg::Joint => Resolution::default(),
+            ResolutionArg::Thesis => Resolution::Thesis,
+        },
         detector: match args.detector {
             DetectorArg::Ue => Detector::SplitNet(training),
             DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
@@ -359,12 +376,15 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
             )));
         }
         Some(r) => r,
-        None => {
-            let step = mean_step_length(data).map_err(options_error)?;
-            if step > 0.0 { 1.5 * step } else { 0.05 }
-        }
+        None => default_radius(data)?,
     };
     Ok(PairRule::new(radius, velocity))
+}
+
+/// The metric's default radius: 1.5 x the data's mean step length (0.05 without steps).
+pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
+    let step = mean_step_length(data).map_err(options_error)?;
+    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
 }
 
 /// The library's report JSON with the strategy's result and the episode table added.
@@ -478,7 +498,7 @@ fn print_resolve(r: &ResolveSummary<'_>) {
 }
 
 /// The most conflicting pairs of episodes (all of them are in the JSON).
-fn print_episode_conflicts(table: &[EpisodeConflict]) {
+pub(crate) fn print_episode_conflicts(table: &[EpisodeConflict]) {
     const SHOWN: usize = 10;
     if table.is_empty() {
         println!("no two episodes conflict");

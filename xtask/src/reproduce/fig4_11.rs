@@ -157,8 +157,9 @@ pub fn run(_options: &Options) -> Result<Reproduced, String> {
         env.spec(),
         oc_figures::configured(Configuration::Thesis, detector),
     )?;
-    let conflict = conflict_rows(&default.run.data, &default.run.rule, 0)?;
-    let ratio = contrast(&default.run.scores(0), &conflict);
+    // The detector's claim, on the thesis configuration's pass (which runs the CVA itself).
+    let conflict = conflict_rows(&thesis.run.data, &thesis.run.rule, 0)?;
+    let ratio = contrast(&thesis.run.scores(0), &conflict);
     let mut checks = vec![Check::new(
         "(e) the peak conflict values coincide with the most conflicting rows: mean score in O over the mean outside it, a_x",
         round(ratio),

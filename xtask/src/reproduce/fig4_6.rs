@@ -27,8 +27,8 @@ pub(super) struct Judged {
     pub data: serde_json::Value,
 }
 
-/// The detector's claim, shared by both configurations (they run the same detector with the
-/// same seed, so the scores are the same): the scores peak on the conflict set.
+/// The detector's claim, judged once on the thesis configuration's pass (which runs the
+/// detector itself): the scores peak on the conflict set.
 pub(super) fn contrast_check(op: &Operation, k: usize, score: &str) -> Result<Check, String> {
     let run = &op.run;
     let name = &run.data.action_names()[k];
@@ -131,7 +131,9 @@ pub(super) fn both_judged(
     score: &str,
     contained: bool,
 ) -> Result<Judged, String> {
-    let mut checks = vec![contrast_check(ops[1], k, score)?];
+    // The thesis configuration runs the detector as such; the default's joint resolution
+    // scores by its own rule.
+    let mut checks = vec![contrast_check(ops[0], k, score)?];
     let mut recorded = Vec::new();
     let mut configurations = serde_json::Map::new();
     for (op, configuration) in ops.into_iter().zip(Configuration::BOTH) {

@@ -17,7 +17,7 @@ const K: usize = 1;
 fn judged(op: &Operation, configuration: Configuration) -> (Vec<Check>, serde_json::Value) {
     let run = &op.run;
     let rows = run.data.len();
-    let selected = run.cleaned.report.channels[K].clustered_rows();
+    let selected = oc_figures::selected_rows(&run.cleaned.report, &run.data.action_names()[K]);
     let share = selected as f64 / rows as f64;
     let changed = run.cleaned.report.changed_in(K);
     let changed_share = changed as f64 / rows as f64;

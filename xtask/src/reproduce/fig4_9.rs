@@ -61,8 +61,8 @@ fn judged(
     let cva_rows = class_rows(&op.run.classes(K));
     let ue_rows = class_rows(&ue.run.classes(K));
     let share = |op: &Operation| {
-        let c = &op.run.cleaned.report.channels[K];
-        c.clustered_rows() as f64 / op.run.data.len() as f64
+        let name = &op.run.data.action_names()[K];
+        oc_figures::selected_rows(&op.run.cleaned.report, name) as f64 / op.run.data.len() as f64
     };
     let (cva_high, ue_high) = (share(op), share(ue));
     let over = |op: &Operation| op.run.outcome.dimensions[K].overcorrected;
@@ -150,7 +150,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         let ue = obstacle_ue(options.quick, configuration)?;
         let config = oc_figures::configured(configuration, Detector::CvaMax { sigma: SIGMA });
         let op = ue.with_config(concord_envs::Env::spec(&env), config)?;
-        if configuration == Configuration::Default {
+        if configuration == Configuration::Thesis {
             checks.push(contrast_check(&op, K, "conflict value")?);
         }
         let (c, r, data) = judged(&ue, &op, configuration)?;
