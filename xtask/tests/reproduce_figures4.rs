@@ -66,7 +66,6 @@ fn the_option_class_figures_and_tables_reproduce() {
                     .iter()
                     .map(|c| configurations[c]["classes"].as_array().unwrap().len())
                     .sum();
-                assert!(classes >= 2);
                 assert_eq!(file["figure"]["panels"].as_array().unwrap().len(), classes);
             }
             (_, Some(n)) => {

@@ -4,7 +4,10 @@
 
 use concord_cluster::{Bandwidth, Kernel};
 
-use crate::{Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Replacement, Threshold};
+use crate::{
+    Coupling, Detector, Growth, LabelSelector, OptionClassConfig, Replacement, Resolution,
+    Threshold,
+};
 
 /// [`OptionClassConfig::thesis`]'s fixed threshold on the normalised scores. The thesis
 /// tunes `t` per dataset and prints no value (its Appendix B.2 "increases" it to 0.75); 0.5
@@ -22,7 +25,8 @@ impl OptionClassConfig {
     /// DBSCAN with `min_pts = 3`, and every cluster with more than one action value an
     /// option class whose rows all take one label, the highest peak of a cosine kernel
     /// density. Nothing of Concord's additions: no strength floor, no hysteresis, no fringe,
-    /// no spread tolerance, no split of the class.
+    /// no spread tolerance, no split of the class, and the per-dimension class rule
+    /// ([`Resolution::Thesis`]) instead of the default joint resolution.
     ///
     /// ```
     /// use concord_options::{OptionClassConfig, Replacement, Threshold};
@@ -35,6 +39,7 @@ impl OptionClassConfig {
     /// ```
     pub fn thesis(seed: u64) -> Self {
         Self {
+            resolution: Resolution::Thesis,
             detector: Detector::default(),
             threshold: Threshold::Fixed(THESIS_THRESHOLD),
             mf: THESIS_MF,
@@ -73,6 +78,7 @@ mod tests {
         assert_ne!(thesis.growth, default.growth);
         assert_ne!(thesis.replacement, default.replacement);
         assert_ne!(thesis.spread_tolerance, default.spread_tolerance);
+        assert_eq!(thesis.resolution, Resolution::Thesis);
         assert_eq!(thesis.detector, default.detector);
         assert_eq!(thesis.selector, default.selector);
     }

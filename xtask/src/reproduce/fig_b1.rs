@@ -307,7 +307,7 @@ fn judged(
         "passes": passes.iter().map(|p| json!({
             "classes": p.report.classes.len(),
             "changed": p.report.changed_in(K),
-            "channel": p.report.channels[K],
+            "channel": p.report.channels.get(K),
         })).collect::<Vec<_>>(),
     });
     Ok((checks, recorded, data, panels))
@@ -317,9 +317,9 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mm = multimodal()?;
     let rule = concord_envs::conflict_rule(mm.env.spec(), &mm.data).map_err(|e| e.to_string())?;
     let before = pairs_per_mode(&mm, &mm.data, &rule)?;
-    // Where the first pass' uncertainty is (the same detector and seed in both
-    // configurations): its mean over each mode's conflict rows.
-    let first = own_passes(&mm, options.quick, Configuration::Default)?;
+    // Where the first pass' uncertainty is (the thesis configuration runs the detector
+    // itself): its mean over each mode's conflict rows.
+    let first = own_passes(&mm, options.quick, Configuration::Thesis)?;
     let first_scores = normalised_scores(&first[0], K);
     let conflict = conflict_rows(&mm.data, &rule, K)?;
     let focus: Vec<f64> = (0..MODES.len())

@@ -43,7 +43,8 @@ fn judged(
         .collect::<Result<_, _>>()?;
     let later_max = changed[1..].iter().copied().max().unwrap_or(0);
     let own = own_passes(mm, quick, configuration)?;
-    let region = |c: &concord_options::Cleaned| c.report.channels[K].clustered_rows();
+    let name = &mm.data.action_names()[K];
+    let region = |c: &concord_options::Cleaned| oc_figures::selected_rows(&c.report, name);
     let (high, lower) = (region(&passes[0]), region(&own[0]));
     let left: usize = after[PASSES - 1].iter().sum();
     let checks = vec![
@@ -88,7 +89,7 @@ fn judged(
         "selected_first_pass": { "threshold_0_75": high, "own_threshold": lower },
         "passes": passes.iter().map(|p| json!({
             "classes": p.report.classes.len(),
-            "channel": p.report.channels[K],
+            "channel": p.report.channels.get(K),
         })).collect::<Vec<_>>(),
     });
     Ok((checks, data, panels))

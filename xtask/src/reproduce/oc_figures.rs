@@ -13,8 +13,8 @@ use concord_envs::{
     EnvSpec, Expert, behavioural_cloning, conflict_rule, generate_dataset,
 };
 use concord_options::{
-    Cleaned, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule, Training,
-    correction_outcome, opposing_pairs, option_classes,
+    Cleaned, CorrectionReport, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule,
+    Training, correction_outcome, opposing_pairs, option_classes,
 };
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
@@ -128,10 +128,14 @@ impl SingleRun {
     }
 }
 
-/// The normalised detector scores of channel `k` of a pass (action dimension `k` with
-/// independent dimensions), per row.
+/// The normalised detector scores of action dimension `k` of a pass, per row: channel `k`
+/// with independent dimensions, the one joint channel otherwise (the joint resolution and
+/// co-dependent actions score all dimensions together).
 pub fn normalised_scores(cleaned: &Cleaned, k: usize) -> Vec<f64> {
-    cleaned.scores.normalised.column(k).collect()
+    let scores = &cleaned.scores.normalised;
+    scores
+        .column(k.min(scores.cols().saturating_sub(1)))
+        .collect()
 }
 
 /// The rows of `data` in an opposing pair of dimension `k` (the conflict set `O`).
@@ -159,6 +163,16 @@ pub fn contrast(scores: &[f64], inside: &BTreeSet<usize>) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// Rows the pass selected (threshold and hysteresis) in the channel that holds action
+/// `name`: 0 when no channel does (the joint resolution selects by its own rule).
+pub fn selected_rows(report: &CorrectionReport, name: &str) -> usize {
+    report
+        .channels
+        .iter()
+        .find(|c| c.dimensions.iter().any(|d| d == name))
+        .map_or(0, |c| c.clustered_rows())
 }
 
 /// Rows whose value of dimension `k` differs between two datasets with the same rows.
