@@ -31,7 +31,7 @@ import numpy as np
 
 from . import _concord
 from ._concord import ConcordError, InputError, __version__
-from ._frames import Layout, concat, frame, with_columns
+from ._frames import Layout, Nullable, concat, frame, with_columns
 
 __all__ = [
     "ConcordError",
@@ -218,7 +218,7 @@ def _conflicts_frame(result: dict, layout: Layout) -> Any:
         table[f"score_{channel}"] = result["score"][:, j]
     table["is_conflict"] = np.asarray(result["is_conflict"], dtype=bool)
     for j, name in enumerate(layout.actions):
-        table[f"class_{name}"] = [None if c < 0 else int(c) for c in result["class"][:, j]]
+        table[f"class_{name}"] = Nullable(None if c < 0 else int(c) for c in result["class"][:, j])
     return frame(table, layout.kind)
 
 

@@ -205,36 +205,34 @@ def with_columns(data: Any, kind: str, replace: dict[str, np.ndarray]) -> Any:
     return out
 
 
+class Nullable(list):
+    """Integers with missing values (`None`), for a column such as an option class."""
+
+
 def frame(columns: dict[str, Any], kind: str) -> Any:
-    """A table of `kind` from named columns; `None` entries of a list are missing values."""
+    """A table of `kind` from named columns: numpy arrays, lists of strings, or
+    :class:`Nullable` integers."""
     if kind == "pandas":
         import pandas as pd
 
-        return pd.DataFrame({k: _pandas_column(v) for k, v in columns.items()})
+        return pd.DataFrame(
+            {k: pd.array(v, dtype="Int64") if isinstance(v, Nullable) else v for k, v in columns.items()}
+        )
     if kind == "polars":
         import polars as pl
 
-        return pl.DataFrame({k: (v if isinstance(v, list) else pl.Series(k, v)) for k, v in columns.items()})
+        return pl.DataFrame(
+            [pl.Series(k, list(v), dtype=pl.Int64) if isinstance(v, Nullable) else pl.Series(k, v) for k, v in columns.items()]
+        )
     if kind == "pyarrow":
         import pyarrow as pa
 
-        return pa.table({k: pa.array(v) for k, v in columns.items()})
-    return {k: _dict_column(v) for k, v in columns.items()}
-
-
-def _pandas_column(values):
-    import pandas as pd
-
-    if isinstance(values, list) and any(v is None for v in values):
-        return pd.array(values, dtype="Int64")
-    return values
-
-
-def _dict_column(values):
-    # A dict of numpy arrays has no missing integers: missing classes become -1.
-    if isinstance(values, list):
-        return np.array([-1 if v is None else v for v in values], dtype=np.int64)
-    return np.asarray(values)
+        return pa.table({k: pa.array(list(v), type=pa.int64()) if isinstance(v, Nullable) else pa.array(v) for k, v in columns.items()})
+    # A dict of numpy arrays has no missing integers: a missing option class is -1.
+    return {
+        k: np.array([-1 if x is None else x for x in v], dtype=np.int64) if isinstance(v, Nullable) else np.asarray(v)
+        for k, v in columns.items()
+    }
 
 
 def concat(parts: list, kind: str) -> Any:

@@ -140,6 +140,7 @@ fn action_dims(
 
 /// The columns of one call, as the Python layer passes them.
 #[derive(FromPyObject)]
+#[pyo3(from_item_all)]
 struct Arrays<'py> {
     states: PyReadonlyArray2<'py, f64>,
     actions: PyReadonlyArray2<'py, f64>,

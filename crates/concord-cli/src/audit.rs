@@ -41,15 +41,11 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use concord_conflict::{
-    ConflictConfig, ConflictPair, ConflictReport, Normalisation, Sigma, conflict_report,
-};
+use concord::{CleanParams, ConflictParams};
+use concord_conflict::{ConflictPair, ConflictReport, Sigma};
 use concord_data::io::ensure_not_input;
 use concord_data::{DataError, Dataset};
-use concord_options::{
-    ChannelSummary, CorrectionReport, Detector, LabelReason, OptionClass, OptionClassConfig,
-    ScoreStats, option_classes,
-};
+use concord_options::{ChannelSummary, CorrectionReport, LabelReason, OptionClass, ScoreStats};
 use concord_plot::{
     Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
 };
@@ -57,10 +53,8 @@ use concord_uncertainty::{Method, Prediction};
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::clean::options_error;
-use crate::conflict::{number, usage as conflict_error};
+use crate::conflict::number;
 use crate::output::{write_json, write_svg, write_text};
-use crate::uncertainty::{fit_predict, training};
 use crate::{CliError, progress};
 
 /// Arguments of `concord audit`.
@@ -213,36 +207,29 @@ struct Files {
 /// Runs the command; `quiet` turns the progress bar off.
 pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let conflict_config = ConflictConfig {
-        sigma: Sigma::new(args.sigma).map_err(conflict_error)?,
+    let conflict_settings = ConflictParams {
+        sigma: args.sigma,
         top_k: args.top,
-        normalisation: Normalisation::action_space(&data).map_err(conflict_error)?,
-        ..ConflictConfig::default()
-    };
-    let training = training(args.epochs, args.seed);
-    let class_config = OptionClassConfig {
-        detector: Detector::SplitNet(training.clone()),
+        ..ConflictParams::default()
+    }
+    .check()
+    .map_err(concord::Error::from)?;
+    let cleaner = CleanParams {
         seed: args.seed,
-        ..OptionClassConfig::default()
-    };
-    class_config.validate().map_err(options_error)?;
+        epochs: args.epochs,
+        ..CleanParams::default()
+    }
+    .check()
+    .map_err(concord::Error::from)?;
     prepare_dir(&args.report, &args.data.file)?;
 
     let bar = progress::for_terminal(quiet);
-    let conflicts =
-        conflict_report(&data, &conflict_config, bar.as_ref()).map_err(conflict_error)?;
-    let mut classes = option_classes(&data, &class_config, bar.as_ref()).map_err(options_error)?;
-    // The pass fits `concord uncertainty --method split`'s network with the same schedule
-    // and seed, on the rows in original-row order. A second network is trained in exactly
-    // two cases: the rows are not in original-row order (only a Concord JSON file can say
-    // so), where the pass' prediction would differ from that command's; and a dataset too
-    // small for the pass to score, where there is no prediction.
-    let in_file_order = data.original_row().is_sorted();
-    let pass_prediction = classes.scores.prediction.take().filter(|_| in_file_order);
-    let (estimator, prediction) = match pass_prediction {
-        Some(prediction) => (Method::Split.estimator(training).name(), prediction),
-        None => fit_predict(Method::Split, training, &data, &args.data, bar.as_ref())?,
-    };
+    let concord::Audit {
+        conflicts,
+        cleaning: classes,
+        prediction,
+        estimator,
+    } = cleaner.audit(&data, &conflict_settings, bar.as_ref())?;
     let report = &classes.report;
 
     let plane = StatePlane::of(&data);

@@ -2,9 +2,9 @@
 //!
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
-//! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
-//! input unless `--force`.
+//! `<stem>.report.json` (`concord::schema::Report`, versioned by its `schema_version`:
+//! `rows`, `detector`, `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`, and the
+//! whole `config` that reproduces it). Refuses to overwrite the input unless `--force`.
 //!
 //! # `concord clean --json`
 //!
@@ -20,22 +20,19 @@
 //! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `overcorrected`, `success` |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
+use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, Selection};
+use concord_data::Dataset;
 use concord_data::io::{ensure_not_input, write_with};
-use concord_data::{Dataset, progress::Progress};
 use concord_options::{
-    CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Replacement, Threshold, correction_outcome, mean_step_length,
-    option_classes,
+    CorrectionReport, OptionsError, Outcome, PairRule, correction_outcome, mean_step_length,
 };
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::uncertainty::training;
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -87,7 +84,7 @@ pub struct CleanArgs {
     #[arg(long, default_value = "auto")]
     threshold: String,
     /// DBSCAN radius multiplier: eps = mean nearest-neighbour distance * mf.
-    #[arg(long, default_value_t = OptionClassConfig::default().mf)]
+    #[arg(long, default_value_t = CleanParams::default().mf)]
     mf: f64,
     /// How each class's label is chosen.
     #[arg(long, value_enum, default_value = "kde")]
@@ -139,7 +136,7 @@ struct Summary<'a> {
 /// Runs the command.
 pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let config = config(args)?;
+    let cleaner = cleaner(args)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
     for out in [&args.output, &changes_path, &report_path] {
@@ -147,20 +144,17 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     }
     let rule = metric_rule(args, &data)?;
     let bar = progress::for_terminal(quiet);
-    let (cleaned, passes) = if args.iterative {
-        iterate(&data, config, bar.as_ref())?
+    let cleaned = if args.iterative {
+        cleaner.clean_iteratively(&data, bar.as_ref())?
     } else {
-        (
-            option_classes(&data, &config, bar.as_ref()).map_err(options_error)?,
-            Vec::new(),
-        )
+        cleaner.clean_reporting(&data, bar.as_ref())?
     };
     let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
 
     concord_data::io::write(&args.output, &cleaned.data)?;
-    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
+    write_with(&changes_path, |out| cleaned.write_changes_csv(out))?;
     write_with(&report_path, |out| {
-        out.write_all(cleaned.report.to_json().as_bytes())
+        out.write_all(cleaned.report_view().to_json().as_bytes())
     })?;
 
     let summary = Summary {
@@ -173,104 +167,43 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         changed_per_dimension: changed_per_dimension(&data, &cleaned.report),
         metric_radius: rule.radius,
         before_after: &outcome,
-        passes,
+        passes: cleaned.passes.iter().map(|d| d.as_secs_f64()).collect(),
     };
     print_report(args.json, &summary, print_text)
 }
 
-fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
-    let training = training(args.epochs, args.seed);
+fn cleaner(args: &CleanArgs) -> Result<Cleaner, CliError> {
     let threshold = match args.threshold.as_str() {
-        "auto" => Threshold::Auto,
-        t => Threshold::Fixed(t.parse().map_err(|_| {
+        "auto" => None,
+        t => Some(t.parse().map_err(|_| {
             CliError::Usage(format!(
                 "--threshold {t}: expected a number in [0, 1] or 'auto'"
             ))
         })?),
     };
-    let config = OptionClassConfig {
+    let params = CleanParams {
         detector: match args.detector {
-            DetectorArg::Ue => Detector::SplitNet(training),
-            DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
-            DetectorArg::Consensus => Detector::Consensus { training, seeds: 5 },
-            DetectorArg::Classifier => Detector::Classifier(training),
+            DetectorArg::Ue => DetectorKind::Ue,
+            DetectorArg::Cva => DetectorKind::Cva,
+            DetectorArg::Consensus => DetectorKind::Consensus,
+            DetectorArg::Classifier => DetectorKind::Classifier,
         },
         threshold,
         mf: args.mf,
-        selector: match args.select {
-            SelectArg::Greedy => LabelSelector::Greedy,
-            SelectArg::Proportional => LabelSelector::Proportional,
-            SelectArg::Kde => LabelSelector::default(),
+        select: match args.select {
+            SelectArg::Greedy => Selection::Greedy,
+            SelectArg::Proportional => Selection::Proportional,
+            SelectArg::Kde => Selection::Kde,
         },
         replacement: match args.replacement {
-            ReplacementArg::Split => Replacement::Split,
-            ReplacementArg::Single => Replacement::Single,
+            ReplacementArg::Split => ReplacementKind::Split,
+            ReplacementArg::Single => ReplacementKind::Single,
         },
         seed: args.seed,
-        ..OptionClassConfig::default()
+        epochs: args.epochs,
+        ..CleanParams::default()
     };
-    config.validate().map_err(options_error)?;
-    Ok(config)
-}
-
-fn iterate(
-    data: &Dataset,
-    config: OptionClassConfig,
-    bar: &dyn Progress,
-) -> Result<(concord_options::Cleaned, Vec<f64>), CliError> {
-    let mut cleaner = IterativeCleaner::new(config).map_err(options_error)?;
-    let mut times = Vec::new();
-    let mut last = None;
-    for trajectory in data.split_by_trajectory() {
-        let pass = cleaner
-            .add_trajectory(&trajectory, bar)
-            .map_err(options_error)?;
-        times.push(pass.elapsed.as_secs_f64());
-        last = Some(pass.cleaned);
-    }
-    // A dataset has at least one row, so at least one trajectory.
-    let last = last.expect("at least one trajectory");
-    // The aggregate is in trajectory order; map its rows back to the file's order. Original
-    // row numbers are unique in a dataset read from a file.
-    let position: HashMap<usize, usize> = data
-        .original_row()
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| (r, i))
-        .collect();
-    let moved: Vec<usize> = last
-        .data
-        .original_row()
-        .iter()
-        .map(|r| position[r])
-        .collect();
-    let mut actions = data.actions().clone();
-    for (i, &to) in moved.iter().enumerate() {
-        actions
-            .row_mut(to)
-            .copy_from_slice(last.data.actions().row(i));
-    }
-    let mut report = last.report;
-    for change in &mut report.changes {
-        change.row = position[&change.original_row];
-    }
-    for class in &mut report.classes {
-        class.rows = class.original_rows.iter().map(|r| position[r]).collect();
-    }
-    Ok((
-        concord_options::Cleaned {
-            data: data.with_actions(actions)?,
-            report,
-            scores: last.scores.reordered(&moved).map_err(options_error)?,
-            selected: last
-                .selected
-                .iter()
-                .map(|s| s.reordered(&moved))
-                .collect::<Result<_, _>>()
-                .map_err(options_error)?,
-        },
-        times,
-    ))
+    Ok(params.check().map_err(concord::Error::from)?)
 }
 
 fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {

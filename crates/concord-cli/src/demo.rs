@@ -120,7 +120,7 @@ pub fn run(args: &DemoArgs, quiet: bool) -> Result<(), CliError> {
     concord_data::io::write(out("demos.csv"), &demos)?;
     concord_data::io::write(out("cleaned.csv"), &cleaned.data)?;
     write_with(&out("cleaned.changes.csv"), |w| {
-        cleaned.report.write_changes_csv(w)
+        concord::schema::write_changes_csv(&cleaned.report, w)
     })?;
     write_json(&out("cleaned.report.json"), &cleaned.report)?;
     write_json(&out("conflict.json"), &conflicts)?;

@@ -63,6 +63,17 @@ pub enum CliError {
     Output(String),
 }
 
+impl From<concord::Error> for CliError {
+    /// Bad data stays a data error; bad settings are usage errors; the rest failed output.
+    fn from(e: concord::Error) -> Self {
+        match e {
+            concord::Error::Data(d) => CliError::Data(d),
+            e if e.is_input() => CliError::Usage(e.to_string()),
+            e => CliError::Output(e.to_string()),
+        }
+    }
+}
+
 impl CliError {
     fn exit_code(&self) -> u8 {
         match self {

@@ -31,8 +31,7 @@
 
 use clap::Args;
 use concord_data::Dataset;
-use concord_data::progress::Progress;
-use concord_uncertainty::{Method, Prediction, Training, UncertaintyError};
+use concord_uncertainty::{Method, Prediction};
 use serde::Serialize;
 
 use crate::args::DataArgs;
@@ -100,13 +99,13 @@ struct Row {
 pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
     let bar = progress::for_terminal(quiet);
-    let (estimator, prediction) = fit_predict(
+    let (estimator, prediction) = concord::fit_predict(
         args.method,
-        training(args.epochs, args.seed),
+        concord::training(args.epochs, args.seed),
         &data,
-        &args.data,
         bar.as_ref(),
-    )?;
+    )
+    .map_err(|e| model_error(&args.data, e))?;
     let report = Report {
         file: args.data.file.display().to_string(),
         method: args.method.as_str(),
@@ -122,47 +121,13 @@ pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
     print_report(args.json, &report, |r| print_text(r, &data, args.top))
 }
 
-/// The schedule of `--epochs E --seed S`: exactly `E` epochs (per stage), or the library
-/// default.
-pub(crate) fn training(epochs: Option<u32>, seed: u64) -> Training {
-    let mut training = Training {
-        seed,
-        ..Training::default()
-    };
-    if let Some(e) = epochs {
-        training.epochs = e as usize;
-        training.min_steps = 0;
-    }
-    training
-}
-
-/// Trains `method` on `data` (read from `source`) and predicts its rows: the estimator's
-/// name and the prediction.
-pub(crate) fn fit_predict(
-    method: Method,
-    training: Training,
-    data: &Dataset,
-    source: &DataArgs,
-    progress: &dyn Progress,
-) -> Result<(&'static str, Prediction), CliError> {
-    let mut estimator = method.estimator(training);
-    estimator
-        .fit(data.states(), data.actions(), progress)
-        .map_err(|e| model_error(source, e))?;
-    let prediction = estimator
-        .predict(data.states())
-        .map_err(|e| model_error(source, e))?;
-    Ok((estimator.name(), prediction))
-}
-
 /// Bad data or settings are input errors (exit 2); a failed training is not.
-fn model_error(data: &DataArgs, e: UncertaintyError) -> CliError {
+fn model_error(data: &DataArgs, e: concord::Error) -> CliError {
     let message = format!("{}: {e}", data.file.display());
-    match e {
-        UncertaintyError::Shape(_)
-        | UncertaintyError::NonFinite { .. }
-        | UncertaintyError::Config(_) => CliError::Usage(message),
-        _ => CliError::Output(message),
+    if e.is_input() {
+        CliError::Usage(message)
+    } else {
+        CliError::Output(message)
     }
 }
 

@@ -1,8 +1,5 @@
 //! What the Option Class step did, for people (JSON) and for tools (the changes as CSV).
 
-use std::io::Write;
-use std::path::Path;
-
 use serde::Serialize;
 
 use crate::LabelReason;
@@ -168,47 +165,6 @@ impl CorrectionReport {
             }
         }
         of
-    }
-
-    /// Pretty JSON.
-    pub fn to_json(&self) -> String {
-        // The report holds only finite numbers, strings and plain containers.
-        serde_json::to_string_pretty(self).expect("a report serialises")
-    }
-
-    /// The changes as CSV with the header `row,trajectory,dimension,old,new,cluster`, where
-    /// `row` is the input file's row number (0-based, header excluded) and `dimension` the
-    /// action column's name.
-    pub fn write_changes_csv(&self, out: &mut impl Write) -> std::io::Result<()> {
-        writeln!(out, "row,trajectory,dimension,old,new,cluster")?;
-        for c in &self.changes {
-            writeln!(
-                out,
-                "{},{},{},{},{},{}",
-                c.original_row,
-                c.trajectory,
-                csv_field(&c.name),
-                c.old,
-                c.new,
-                c.class
-            )?;
-        }
-        Ok(())
-    }
-
-    /// [`write_changes_csv`](Self::write_changes_csv) into a file.
-    pub fn save_changes_csv(&self, path: &Path) -> std::io::Result<()> {
-        let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
-        self.write_changes_csv(&mut file)?;
-        file.flush()
-    }
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_owned()
     }
 }
 

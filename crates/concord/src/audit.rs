@@ -69,8 +69,9 @@ impl Cleaner {
     }
 }
 
-/// Trains `method` on `data` and predicts its rows: the estimator's name and the prediction.
-pub(crate) fn fit_predict(
+/// Trains `method` on `data` and predicts its rows: the estimator's name and the prediction
+/// (what `concord uncertainty` prints).
+pub fn fit_predict(
     method: Method,
     training: concord_uncertainty::Training,
     data: &Dataset,

@@ -48,7 +48,7 @@ mod params;
 pub mod schema;
 mod table;
 
-pub use audit::Audit;
+pub use audit::{Audit, fit_predict};
 pub use clean::{Cleaning, Pass, RowConflicts, Session};
 pub use conflict::{ConflictParams, ConflictSettings, find_pairwise_conflicts};
 pub use error::{ConfigError, Error};
@@ -68,4 +68,4 @@ pub use concord_data::{
     ActionDim, ActionSpace, DataError, Dataset, DatasetBuilder, Inference, Matrix,
 };
 pub use concord_options::{CorrectionReport, RowScores};
-pub use concord_uncertainty::Prediction;
+pub use concord_uncertainty::{Method, Prediction, Training};
