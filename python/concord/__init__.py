@@ -128,6 +128,14 @@ def _settings(
         given["mf"] = mf
     if cva_sigma is not None:
         given["cva_sigma"] = cva_sigma
+    choices = {
+        "detector": ("ue", "cva", "consensus", "classifier"),
+        "select": ("greedy", "proportional", "kde"),
+        "replacement": ("split", "single"),
+    }
+    for key, allowed in choices.items():
+        if given[key] not in allowed:
+            raise InputError(f"{key}={given[key]!r}: expected one of {', '.join(map(repr, allowed))}")
     for key, value in given.items():
         if key in ("seed", "epochs") and value is not None and (
             not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0

@@ -139,7 +139,8 @@ def cli_clean(tmp_path: Path, *flags: str):
     done = run_cli("clean", OBSTACLE, "-o", out, *flags)
     assert done.returncode == 0, done.stderr
     return (
-        pd.read_csv(out),
+        # pandas' default float parser is not round-trip exact; concord's is.
+        concord.read(out),
         (tmp_path / "cleaned.report.json").read_text(),
         list(csv.DictReader((tmp_path / "cleaned.changes.csv").open())),
     )
@@ -196,9 +197,11 @@ def test_nan_and_inf_raise_naming_column_and_row(obstacle, kind):
     for bad in (np.nan, np.inf):
         df = obstacle.copy()
         df.loc[7, "y"] = bad
-        with pytest.raises(concord.InputError, match=r"row 7.*'y'") as err:
+        with pytest.raises(concord.InputError) as err:
             concord.find_conflicts(as_kind(df, kind), **FAST)
         assert isinstance(err.value, ValueError)
+        # polars and pyarrow hold pandas' NaN as a missing value.
+        assert "row 7" in str(err.value) and "'y'" in str(err.value), err.value
 
 
 def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
@@ -209,7 +212,7 @@ def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
     text = obstacle.astype({"x": str})
     with pytest.raises(concord.InputError, match="column 'x'"):
         concord.clean(text, **FAST)
-    negative = obstacle.copy()
+    negative = obstacle.astype({"trajectory": "int64"})
     negative.loc[3, "trajectory"] = -1
     with pytest.raises(concord.InputError, match=r"column 'trajectory', row 3"):
         concord.clean(negative, **FAST)
