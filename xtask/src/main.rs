@@ -4,7 +4,10 @@
 //! ```text
 //! cargo xtask bench [NAME...] [--out DIR] [--quick]
 //! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...]
+//! cargo xtask test
 //! ```
+//!
+//! `cargo xtask test` runs every test, Rust and Python (see `test.rs`).
 //!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
 //! short summary. Figures are ratios measured within one run where a comparison is the
@@ -12,6 +15,7 @@
 
 mod bench;
 mod reproduce;
+mod test;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -54,6 +58,9 @@ enum Command {
         #[arg(long, num_args = 1..)]
         only: Vec<String>,
     },
+    /// Every test: `cargo test --workspace`, then the Python package built with maturin
+    /// into a cached virtual environment and its pytest suite.
+    Test,
 }
 
 fn main() -> ExitCode {
@@ -66,6 +73,7 @@ fn main() -> ExitCode {
             list,
         } => bench::run(&names, &out, quick, list),
         Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
+        Command::Test => test::run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
