@@ -19,7 +19,9 @@
 //!
 //! [`option_classes`] runs one pass; [`IterativeCleaner`] runs one after every new trajectory
 //! with label reset and a warm-started detector. [`correction_outcome`] measures a correction
-//! with the opposing-pair metric behind the thesis' Table 4.4.
+//! with the opposing-pair metric behind the thesis' Table 4.4 and judges every rewritten row
+//! on the data's own scales ([`JudgeScales`]): invented actions (no demonstrator did that
+//! near the state) and stalled rows (a moving action rewritten to one that barely moves).
 //!
 //! ```
 //! use concord_data::{Dataset, Matrix, progress::Silent};
@@ -70,7 +72,10 @@
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each
 //! channel's [`ChannelSelection`], all in the caller's row order); [`IterativeCleaner`] →
 //! [`Pass`] (its [`Cleaned`] carries the same);
-//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`],
+//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`]
+//! ([`JudgeScales`]), [`dropping_outcome`], [`episode_conflicts`] → [`EpisodeConflict`];
+//! the strategies: [`resolve`] ([`Strategy`]) → [`Resolved`] ([`Split`]),
+//! [`lerobot_episode_indices`];
 //! [`mean_step_length`]; [`OptionsError`].
 
 mod clean;
@@ -81,6 +86,7 @@ mod label;
 mod metrics;
 mod report;
 mod score;
+mod strategy;
 
 pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
@@ -93,7 +99,12 @@ pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};
 pub use label::LabelReason;
 pub use metrics::{
-    DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
+    DimensionOutcome, EpisodeConflict, JudgeScales, Outcome, PairRule, correction_outcome,
+    dropping_outcome, episode_conflicts, mean_step_length, opposing_pairs,
 };
-pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
+pub use report::{
+    BehaviourOption, Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass,
+    ScoreStats, Stretch,
+};
 pub use score::RowScores;
+pub use strategy::{Resolved, Split, Strategy, lerobot_episode_indices, resolve};

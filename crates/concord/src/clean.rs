@@ -6,39 +6,44 @@ use std::time::Duration;
 
 use concord_data::progress::{Progress, Silent};
 use concord_data::{Dataset, Matrix};
-use concord_options::{
-    ChannelSelection, Cleaned, CorrectionReport, IterativeCleaner, RowScores, option_classes,
-};
+use concord_options::{Cleaned, IterativeCleaner, option_classes};
 
 use crate::{CleanParams, Cleaner, Error, schema};
 
 const STEP: &str = "finding the option classes";
 
-/// A cleaned dataset and everything about how it was cleaned. Every row number is a
-/// position in the input dataset (the rows of [`Self::data`] are the input's, in its order).
+/// A cleaned dataset and everything about how it was cleaned: the Option Class step's
+/// [`Cleaned`] (its `data`, `report`, `scores` and `selected`, reached through `Deref`), the
+/// parameters and the pass times. Every row number is a position in the input dataset (the
+/// rows of `data` are the input's, in its order).
 #[derive(Clone, Debug)]
 pub struct Cleaning {
-    /// The input with every option class relabelled; rows, states and metadata unchanged.
-    pub data: Dataset,
-    /// What was found and changed (positions in the input; `original_row`s are row ids).
-    pub report: CorrectionReport,
-    /// The detector's scores, one row per input row.
-    pub scores: RowScores,
-    /// The rows each channel selected, aligned with the report's channels.
-    pub selected: Vec<ChannelSelection>,
+    /// The corrected data, report, per-row scores and selections.
+    pub cleaned: Cleaned,
     /// The parameters that produced it.
     pub params: CleanParams,
     /// Wall time of every pass of an iterative cleaning (empty for a single pass).
     pub passes: Vec<Duration>,
 }
 
+impl std::ops::Deref for Cleaning {
+    type Target = Cleaned;
+
+    fn deref(&self) -> &Cleaned {
+        &self.cleaned
+    }
+}
+
+impl std::ops::DerefMut for Cleaning {
+    fn deref_mut(&mut self) -> &mut Cleaned {
+        &mut self.cleaned
+    }
+}
+
 impl Cleaning {
     fn new(cleaned: Cleaned, params: &CleanParams, passes: Vec<Duration>) -> Self {
         Self {
-            data: cleaned.data,
-            report: cleaned.report,
-            scores: cleaned.scores,
-            selected: cleaned.selected,
+            cleaned,
             params: params.clone(),
             passes,
         }

@@ -38,6 +38,8 @@ pub struct Report {
     pub classes: Vec<Class>,
     /// Every changed value.
     pub changes: Vec<Change>,
+    /// The relabelled stretches of trajectories (joint resolution; empty otherwise).
+    pub stretches: Vec<Stretch>,
     /// The parameters, whole: `CleanParams` read from here reproduce this report.
     pub config: CleanParams,
 }
@@ -86,6 +88,47 @@ pub struct Class {
     pub reason: Reason,
     /// Minimum, mean and maximum normalised score of the cluster's rows.
     pub scores: Stats,
+    /// The behaviours demonstrated in the class (joint resolution; empty otherwise).
+    pub options: Vec<Behaviour>,
+    /// The option every stretch of the class now follows (joint resolution).
+    pub winner: Option<usize>,
+}
+
+/// One behaviour demonstrated inside an option class.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Behaviour {
+    /// Its number in [`Class::options`].
+    pub id: usize,
+    /// The trajectories whose stretch in the class shows it.
+    pub trajectories: Vec<u32>,
+    /// Class rows of those stretches.
+    pub rows: usize,
+    /// The mean joint action of those rows.
+    pub mean_action: Vec<f64>,
+    /// Trajectories in and around the class that move this way.
+    pub support: usize,
+}
+
+/// One contiguous stretch of a trajectory inside an option class, relabelled from one
+/// option to another.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stretch {
+    /// The option class.
+    pub class: usize,
+    /// The trajectory.
+    pub trajectory: u32,
+    /// Its first step.
+    pub first_step: u32,
+    /// Its last step.
+    pub last_step: u32,
+    /// Positions of its rows in the dataset, in step order.
+    pub rows: Vec<usize>,
+    /// The option the trajectory showed here.
+    pub from_option: usize,
+    /// The option it now follows.
+    pub to_option: usize,
+    /// Rows whose action was rewritten.
+    pub rewritten: usize,
 }
 
 /// A histogram bin `[low, high)`; `low == high` for a discrete level.
@@ -177,6 +220,7 @@ impl Report {
             channels: report.channels.iter().map(Channel::from).collect(),
             classes: report.classes.iter().map(Class::from).collect(),
             changes: report.changes.iter().map(Change::from).collect(),
+            stretches: report.stretches.iter().map(Stretch::from).collect(),
             config: params.clone(),
         }
     }
@@ -232,6 +276,33 @@ impl From<&OptionClass> for Class {
                 mean: c.scores.mean,
                 max: c.scores.max,
             },
+            options: c
+                .options
+                .iter()
+                .map(|o| Behaviour {
+                    id: o.id,
+                    trajectories: o.trajectories.clone(),
+                    rows: o.rows,
+                    mean_action: o.mean_action.clone(),
+                    support: o.support,
+                })
+                .collect(),
+            winner: c.winner,
+        }
+    }
+}
+
+impl From<&concord_options::Stretch> for Stretch {
+    fn from(s: &concord_options::Stretch) -> Self {
+        Self {
+            class: s.class,
+            trajectory: s.trajectory,
+            first_step: s.first_step,
+            last_step: s.last_step,
+            rows: s.rows.clone(),
+            from_option: s.from_option,
+            to_option: s.to_option,
+            rewritten: s.rewritten,
         }
     }
 }
