@@ -148,7 +148,10 @@ def cli_clean(tmp_path: Path, *flags: str):
 
 def assert_same_as_cli(obstacle, cleaned, report, cli_out):
     cli_data, cli_report, cli_changes = cli_out
-    assert report.to_json() == cli_report
+    # The CLI's report.json adds what only the CLI computes: its --resolve summary and the
+    # per-episode conflict table of its before/after metric.
+    cli_doc = {k: v for k, v in json.loads(cli_report).items() if k not in ("resolve", "episode_conflicts")}
+    assert json.loads(report.to_json()) == cli_doc
     # The CLI writes numbers in their shortest round-trip form: parsing gives the same bits.
     assert np.array_equal(cleaned[["a_x", "a_y"]].to_numpy(), cli_data[["a_x", "a_y"]].to_numpy())
     assert len(cli_changes) == len(report.changes)
