@@ -40,6 +40,7 @@ __all__ = [
     "Report",
     "clean",
     "find_conflicts",
+    "pairwise_conflicts",
     "read",
     "__version__",
 ]
@@ -283,6 +284,30 @@ def find_conflicts(
         settings=settings,
     )
     return _conflicts_frame(result, layout)
+
+
+def pairwise_conflicts(
+    data,
+    *,
+    states=None,
+    actions=None,
+    episode=None,
+    step=None,
+    sigma: float = 0.1,
+    top_k: int = 5,
+    joint: bool = False,
+    pruned: float | None = None,
+    progress: Progress | bool | None = None,
+) -> dict:
+    """The Conflict Value Algorithm alone (``concord conflict``): a dict with ``sigma``,
+    ``rows``, ``mode``, ``evaluated_pairs`` and per action column (``dimensions``; ``joint``
+    with ``joint=True``) the ``matrix_mean``, per-row ``point_max``/``point_partner``/
+    ``point_mean`` and the ``top_pairs``. ``pruned``: skip pairs whose state weight is below
+    this tolerance (then every value carries its ``error_bound``).
+    """
+    layout = Layout(data, states, actions, episode, step)
+    params = json.dumps({"sigma": sigma, "top_k": top_k, "joint": joint, "pruned": pruned})
+    return json.loads(_concord.pairwise_conflicts(layout.arrays(data), params, progress=_progress(progress)))
 
 
 def clean(

@@ -289,3 +289,14 @@ def test_two_threads_run_concurrently_and_agree(obstacle):
         t.join()
     alone = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
     assert results[0] == results[1] == alone
+
+
+def test_pairwise_conflicts_equal_the_clis_conflict_json(obstacle):
+    done = run_cli("conflict", OBSTACLE, "--json", "--top", "4", "--joint")
+    assert done.returncode == 0, done.stderr
+    theirs = json.loads(done.stdout)
+    mine = concord.pairwise_conflicts(obstacle, top_k=4, joint=True)
+    assert mine["evaluated_pairs"] == theirs["evaluated_pairs"]
+    for a, b in zip(mine["dimensions"] + [mine["joint"]], theirs["dimensions"] + [theirs["joint"]]):
+        for key in ("name", "matrix_mean", "point_max", "point_partner", "point_mean", "top_pairs"):
+            assert a[key] == b[key], key
