@@ -31,7 +31,7 @@ import numpy as np
 
 from . import _concord
 from ._concord import ConcordError, InputError, __version__
-from ._frames import Layout, concat, frame, with_columns
+from ._frames import Layout, Nullable, concat, frame, with_columns
 
 __all__ = [
     "ConcordError",
@@ -40,6 +40,7 @@ __all__ = [
     "Report",
     "clean",
     "find_conflicts",
+    "pairwise_conflicts",
     "read",
     "__version__",
 ]
@@ -128,6 +129,14 @@ def _settings(
         given["mf"] = mf
     if cva_sigma is not None:
         given["cva_sigma"] = cva_sigma
+    choices = {
+        "detector": ("ue", "cva", "consensus", "classifier"),
+        "select": ("greedy", "proportional", "kde"),
+        "replacement": ("split", "single"),
+    }
+    for key, allowed in choices.items():
+        if given[key] not in allowed:
+            raise InputError(f"{key}={given[key]!r}: expected one of {', '.join(map(repr, allowed))}")
     for key, value in given.items():
         if key in ("seed", "epochs") and value is not None and (
             not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0
@@ -218,7 +227,7 @@ def _conflicts_frame(result: dict, layout: Layout) -> Any:
         table[f"score_{channel}"] = result["score"][:, j]
     table["is_conflict"] = np.asarray(result["is_conflict"], dtype=bool)
     for j, name in enumerate(layout.actions):
-        table[f"class_{name}"] = [None if c < 0 else int(c) for c in result["class"][:, j]]
+        table[f"class_{name}"] = Nullable(None if c < 0 else int(c) for c in result["class"][:, j])
     return frame(table, layout.kind)
 
 
@@ -275,6 +284,30 @@ def find_conflicts(
         settings=settings,
     )
     return _conflicts_frame(result, layout)
+
+
+def pairwise_conflicts(
+    data,
+    *,
+    states=None,
+    actions=None,
+    episode=None,
+    step=None,
+    sigma: float = 0.1,
+    top_k: int = 5,
+    joint: bool = False,
+    pruned: float | None = None,
+    progress: Progress | bool | None = None,
+) -> dict:
+    """The Conflict Value Algorithm alone (``concord conflict``): a dict with ``sigma``,
+    ``rows``, ``mode``, ``evaluated_pairs`` and per action column (``dimensions``; ``joint``
+    with ``joint=True``) the ``matrix_mean``, per-row ``point_max``/``point_partner``/
+    ``point_mean`` and the ``top_pairs``. ``pruned``: skip pairs whose state weight is below
+    this tolerance (then every value carries its ``error_bound``).
+    """
+    layout = Layout(data, states, actions, episode, step)
+    params = json.dumps({"sigma": sigma, "top_k": top_k, "joint": joint, "pruned": pruned})
+    return json.loads(_concord.pairwise_conflicts(layout.arrays(data), params, progress=_progress(progress)))
 
 
 def clean(

@@ -139,7 +139,8 @@ def cli_clean(tmp_path: Path, *flags: str):
     done = run_cli("clean", OBSTACLE, "-o", out, *flags)
     assert done.returncode == 0, done.stderr
     return (
-        pd.read_csv(out),
+        # pandas' default float parser is not round-trip exact; concord's is.
+        concord.read(out),
         (tmp_path / "cleaned.report.json").read_text(),
         list(csv.DictReader((tmp_path / "cleaned.changes.csv").open())),
     )
@@ -147,7 +148,10 @@ def cli_clean(tmp_path: Path, *flags: str):
 
 def assert_same_as_cli(obstacle, cleaned, report, cli_out):
     cli_data, cli_report, cli_changes = cli_out
-    assert report.to_json() == cli_report
+    # The CLI's report.json adds what only the CLI computes: its --resolve summary and the
+    # per-episode conflict table of its before/after metric.
+    cli_doc = {k: v for k, v in json.loads(cli_report).items() if k not in ("resolve", "episode_conflicts")}
+    assert json.loads(report.to_json()) == cli_doc
     # The CLI writes numbers in their shortest round-trip form: parsing gives the same bits.
     assert np.array_equal(cleaned[["a_x", "a_y"]].to_numpy(), cli_data[["a_x", "a_y"]].to_numpy())
     assert len(cli_changes) == len(report.changes)
@@ -196,9 +200,11 @@ def test_nan_and_inf_raise_naming_column_and_row(obstacle, kind):
     for bad in (np.nan, np.inf):
         df = obstacle.copy()
         df.loc[7, "y"] = bad
-        with pytest.raises(concord.InputError, match=r"row 7.*'y'") as err:
+        with pytest.raises(concord.InputError) as err:
             concord.find_conflicts(as_kind(df, kind), **FAST)
         assert isinstance(err.value, ValueError)
+        # polars and pyarrow hold pandas' NaN as a missing value.
+        assert "row 7" in str(err.value) and "'y'" in str(err.value), err.value
 
 
 def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
@@ -209,7 +215,7 @@ def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
     text = obstacle.astype({"x": str})
     with pytest.raises(concord.InputError, match="column 'x'"):
         concord.clean(text, **FAST)
-    negative = obstacle.copy()
+    negative = obstacle.astype({"trajectory": "int64"})
     negative.loc[3, "trajectory"] = -1
     with pytest.raises(concord.InputError, match=r"column 'trajectory', row 3"):
         concord.clean(negative, **FAST)
@@ -283,3 +289,14 @@ def test_two_threads_run_concurrently_and_agree(obstacle):
         t.join()
     alone = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
     assert results[0] == results[1] == alone
+
+
+def test_pairwise_conflicts_equal_the_clis_conflict_json(obstacle):
+    done = run_cli("conflict", OBSTACLE, "--json", "--top", "4", "--joint")
+    assert done.returncode == 0, done.stderr
+    theirs = json.loads(done.stdout)
+    mine = concord.pairwise_conflicts(obstacle, top_k=4, joint=True)
+    assert mine["evaluated_pairs"] == theirs["evaluated_pairs"]
+    for a, b in zip(mine["dimensions"] + [mine["joint"]], theirs["dimensions"] + [theirs["joint"]]):
+        for key in ("name", "matrix_mean", "point_max", "point_partner", "point_mean", "top_pairs"):
+            assert a[key] == b[key], key

@@ -2,8 +2,9 @@
 //!
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
-//! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`, plus `resolve` and
+//! `<stem>.report.json` (`concord::schema::Report`, versioned by its `schema_version`:
+//! `rows`, `detector`, `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`,
+//! `stretches` and the whole `config` that reproduces it, plus `resolve` and
 //! `episode_conflicts` as below). Refuses to overwrite the input unless `--force`.
 //!
 //! `--resolve` chooses what happens to the losing side of each conflict (the library's
@@ -30,23 +31,21 @@
 //! | `episode_conflicts` | array | per pair of conflicting episodes of the input: `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions` (the library's `episode_conflicts`) |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
+use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind, Selection};
+use concord_data::Dataset;
 use concord_data::io::{ensure_not_input, write_with};
-use concord_data::{Dataset, progress::Progress};
 use concord_options::{
-    CorrectionReport, Detector, EpisodeConflict, IterativeCleaner, LabelSelector,
-    OptionClassConfig, OptionsError, Outcome, PairRule, Replacement, Resolution, Split, Strategy,
-    Threshold, correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
-    mean_step_length, option_classes, resolve,
+    CorrectionReport, EpisodeConflict, OptionsError, Outcome, PairRule, Split, Strategy,
+    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
+    mean_step_length, resolve,
 };
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::uncertainty::training;
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -122,7 +121,7 @@ pub struct CleanArgs {
     #[arg(long, default_value = "auto")]
     threshold: String,
     /// DBSCAN radius multiplier: eps = mean nearest-neighbour distance * mf.
-    #[arg(long, default_value_t = OptionClassConfig::default().mf)]
+    #[arg(long, default_value_t = CleanParams::default().mf)]
     mf: f64,
     /// How each class's label is chosen.
     #[arg(long, value_enum, default_value = "kde")]
@@ -189,7 +188,7 @@ struct ResolveSummary<'a> {
 /// Runs the command.
 pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let config = config(args)?;
+    let cleaner = cleaner(args)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
     for out in [&args.output, &changes_path, &report_path] {
@@ -197,13 +196,10 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     }
     let rule = metric_rule(args, &data)?;
     let bar = progress::for_terminal(quiet);
-    let (cleaned, passes) = if args.iterative {
-        iterate(&data, config, bar.as_ref())?
+    let cleaned = if args.iterative {
+        cleaner.clean_iteratively(&data, bar.as_ref())?
     } else {
-        (
-            option_classes(&data, &config, bar.as_ref()).map_err(options_error)?,
-            Vec::new(),
-        )
+        cleaner.clean_reporting(&data, bar.as_ref())?
     };
     let strategy = match args.resolve {
         ResolveArg::Relabel => Strategy::Relabel,
@@ -225,10 +221,10 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         lerobot_episode_indices: lerobot_episode_indices(&resolved.dropped_episodes),
         splits: &resolved.splits,
     };
-    let report_json = report_with(&cleaned.report, &resolve_summary, &episodes)?;
+    let report_json = report_with(&cleaned.report_view(), &resolve_summary, &episodes)?;
 
     concord_data::io::write(&args.output, &resolved.data)?;
-    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
+    write_with(&changes_path, |out| cleaned.write_changes_csv(out))?;
     write_with(&report_path, |out| out.write_all(report_json.as_bytes()))?;
 
     let summary = Summary {
@@ -241,113 +237,49 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         changed_per_dimension: changed_per_dimension(&data, &cleaned.report),
         metric_radius: rule.radius,
         before_after: &outcome,
-        passes,
+        passes: cleaned.passes.iter().map(|d| d.as_secs_f64()).collect(),
         resolve: resolve_summary,
         episode_conflicts: &episodes,
     };
     print_report(args.json, &summary, print_text)
 }
 
-fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
-    let training = training(args.epochs, args.seed);
+fn cleaner(args: &CleanArgs) -> Result<Cleaner, CliError> {
     let threshold = match args.threshold.as_str() {
-        "auto" => Threshold::Auto,
-        t => Threshold::Fixed(t.parse().map_err(|_| {
+        "auto" => None,
+        t => Some(t.parse().map_err(|_| {
             CliError::Usage(format!(
                 "--threshold {t}: expected a number in [0, 1] or 'auto'"
             ))
         })?),
     };
-    let config = OptionClassConfig {
+    let params = CleanParams {
         resolution: match args.resolution {
-            ResolutionArg::Joint => Resolution::default(),
-            ResolutionArg::Thesis => Resolution::Thesis,
+            ResolutionArg::Joint => ResolutionKind::Joint,
+            ResolutionArg::Thesis => ResolutionKind::Thesis,
         },
         detector: match args.detector {
-            DetectorArg::Ue => Detector::SplitNet(training),
-            DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
-            DetectorArg::Consensus => Detector::Consensus { training, seeds: 5 },
-            DetectorArg::Classifier => Detector::Classifier(training),
+            DetectorArg::Ue => DetectorKind::Ue,
+            DetectorArg::Cva => DetectorKind::Cva,
+            DetectorArg::Consensus => DetectorKind::Consensus,
+            DetectorArg::Classifier => DetectorKind::Classifier,
         },
         threshold,
         mf: args.mf,
-        selector: match args.select {
-            SelectArg::Greedy => LabelSelector::Greedy,
-            SelectArg::Proportional => LabelSelector::Proportional,
-            SelectArg::Kde => LabelSelector::default(),
+        select: match args.select {
+            SelectArg::Greedy => Selection::Greedy,
+            SelectArg::Proportional => Selection::Proportional,
+            SelectArg::Kde => Selection::Kde,
         },
         replacement: match args.replacement {
-            ReplacementArg::Split => Replacement::Split,
-            ReplacementArg::Single => Replacement::Single,
+            ReplacementArg::Split => ReplacementKind::Split,
+            ReplacementArg::Single => ReplacementKind::Single,
         },
         seed: args.seed,
-        ..OptionClassConfig::default()
+        epochs: args.epochs,
+        ..CleanParams::default()
     };
-    config.validate().map_err(options_error)?;
-    Ok(config)
-}
-
-fn iterate(
-    data: &Dataset,
-    config: OptionClassConfig,
-    bar: &dyn Progress,
-) -> Result<(concord_options::Cleaned, Vec<f64>), CliError> {
-    let mut cleaner = IterativeCleaner::new(config).map_err(options_error)?;
-    let mut times = Vec::new();
-    let mut last = None;
-    for trajectory in data.split_by_trajectory() {
-        let pass = cleaner
-            .add_trajectory(&trajectory, bar)
-            .map_err(options_error)?;
-        times.push(pass.elapsed.as_secs_f64());
-        last = Some(pass.cleaned);
-    }
-    // A dataset has at least one row, so at least one trajectory.
-    let last = last.expect("at least one trajectory");
-    // The aggregate is in trajectory order; map its rows back to the file's order. Original
-    // row numbers are unique in a dataset read from a file.
-    let position: HashMap<usize, usize> = data
-        .original_row()
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| (r, i))
-        .collect();
-    let moved: Vec<usize> = last
-        .data
-        .original_row()
-        .iter()
-        .map(|r| position[r])
-        .collect();
-    let mut actions = data.actions().clone();
-    for (i, &to) in moved.iter().enumerate() {
-        actions
-            .row_mut(to)
-            .copy_from_slice(last.data.actions().row(i));
-    }
-    let mut report = last.report;
-    for change in &mut report.changes {
-        change.row = position[&change.original_row];
-    }
-    for class in &mut report.classes {
-        class.rows = class.original_rows.iter().map(|r| position[r]).collect();
-    }
-    for stretch in &mut report.stretches {
-        stretch.rows = stretch.rows.iter().map(|&r| moved[r]).collect();
-    }
-    Ok((
-        concord_options::Cleaned {
-            data: data.with_actions(actions)?,
-            report,
-            scores: last.scores.reordered(&moved).map_err(options_error)?,
-            selected: last
-                .selected
-                .iter()
-                .map(|s| s.reordered(&moved))
-                .collect::<Result<_, _>>()
-                .map_err(options_error)?,
-        },
-        times,
-    ))
+    Ok(params.check().map_err(concord::Error::from)?)
 }
 
 fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
@@ -389,12 +321,12 @@ pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
 
 /// The library's report JSON with the strategy's result and the episode table added.
 fn report_with(
-    report: &CorrectionReport,
+    report: &concord::schema::Report,
     resolve: &ResolveSummary<'_>,
     episodes: &[EpisodeConflict],
 ) -> Result<String, CliError> {
     let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
-    let mut value: serde_json::Value = serde_json::from_str(&report.to_json()).map_err(failed)?;
+    let mut value = serde_json::to_value(report).map_err(failed)?;
     if let Some(object) = value.as_object_mut() {
         object.insert(
             "resolve".into(),

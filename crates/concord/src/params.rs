@@ -6,11 +6,24 @@
 //! it bit for bit.
 
 use concord_options::{
-    Detector, LabelSelector, OptionClassConfig, Replacement, Threshold, Training,
+    Detector, LabelSelector, OptionClassConfig, Replacement, Resolution, Threshold, Training,
 };
 use serde::{Deserialize, Serialize};
 
 use crate::ConfigError;
+
+/// Which resolution algorithm runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResolutionKind {
+    /// Joint, trajectory-coherent, range-free resolution (docs/options.md). The default.
+    #[default]
+    Joint,
+    /// The thesis' per-dimension rule: detector scores, threshold, DBSCAN, one label per
+    /// class and dimension (the detector, threshold, `mf`, selection and replacement
+    /// settings apply only here).
+    Thesis,
+}
 
 /// How rows are scored for conflict.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -74,7 +87,9 @@ pub const CONSENSUS_SEEDS: usize = 5;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CleanParams {
-    /// How rows are scored.
+    /// Which resolution algorithm runs.
+    pub resolution: ResolutionKind,
+    /// How rows are scored (thesis resolution).
     pub detector: DetectorKind,
     /// Threshold on normalised scores in `[0, 1]`; `None` (JSON `null`) is automatic
     /// (Otsu's cut).
@@ -99,6 +114,7 @@ impl Default for CleanParams {
     fn default() -> Self {
         let config = OptionClassConfig::default();
         Self {
+            resolution: ResolutionKind::Joint,
             detector: DetectorKind::Ue,
             threshold: None,
             mf: config.mf,
@@ -144,6 +160,10 @@ impl CleanParams {
     fn option_class_config(&self) -> OptionClassConfig {
         let training = self.training();
         OptionClassConfig {
+            resolution: match self.resolution {
+                ResolutionKind::Joint => Resolution::default(),
+                ResolutionKind::Thesis => Resolution::Thesis,
+            },
             detector: match self.detector {
                 DetectorKind::Ue => Detector::SplitNet(training),
                 DetectorKind::Cva => Detector::CvaMax {
