@@ -13,8 +13,8 @@ use concord_envs::{
     EnvSpec, Expert, behavioural_cloning, conflict_rule, generate_dataset,
 };
 use concord_options::{
-    Cleaned, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule, Training,
-    correction_outcome, opposing_pairs, option_classes,
+    Cleaned, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule, Resolution,
+    Training, correction_outcome, opposing_pairs, option_classes,
 };
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
@@ -39,11 +39,13 @@ pub fn training(quick: bool) -> Training {
     }
 }
 
-/// The default Option Class configuration with `detector` and [`SEED`].
+/// The default Option Class configuration with `detector` and [`SEED`], on the thesis' rule
+/// (the figures show its detectors, classes and labels; the joint default reads none of them).
 pub fn config(detector: Detector) -> OptionClassConfig {
     OptionClassConfig {
         detector,
         seed: SEED,
+        resolution: Resolution::Thesis,
         ..OptionClassConfig::default()
     }
 }
