@@ -19,7 +19,7 @@ use concord_envs::{
     BcConfig, DemonstratorConfig, Env, Evaluation, Obstacle2D, Obstacle2DConfig, Outcome,
     behavioural_cloning, conflict_rule, evaluate, generate_dataset,
 };
-use concord_options::{OptionClassConfig, correction_outcome, option_classes};
+use concord_options::{OptionClassConfig, Resolution, correction_outcome, option_classes};
 use concord_plot::{Axis, Colour, Figure, Layer, Panel, Scale};
 use serde_json::json;
 
@@ -78,7 +78,11 @@ pub fn run(args: &DemoArgs, quiet: bool) -> Result<(), CliError> {
         }
     }
 
+    // The demo still shows the thesis rule it was built around; its rework onto the joint
+    // default (and data where the raw clone visibly fails) is issue 13's demo item. Measured
+    // with the joint default on this data: 22/25 raw -> 21/25 cleaned, no pair left.
     let config = OptionClassConfig {
+        resolution: Resolution::Thesis,
         seed: SEED,
         ..OptionClassConfig::default()
     };

@@ -136,7 +136,11 @@ fn refuses_to_overwrite_its_input_and_rejects_bad_settings() {
         assert_eq!(code, Some(2), "{bad:?}: {stderr}");
         assert!(stderr.starts_with("concord: error:"), "{stderr}");
     }
-    let (code, _, stderr) = clean(input.to_str().unwrap(), &out, &["--detector", "classifier"]);
+    let (code, _, stderr) = clean(
+        input.to_str().unwrap(),
+        &out,
+        &["--resolution", "thesis", "--detector", "classifier"],
+    );
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("discrete"), "{stderr}");
 }
@@ -163,7 +167,11 @@ fn single_replacement_writes_one_label_per_class_where_split_writes_two() {
     let mut labels = Vec::new();
     for replacement in ["split", "single"] {
         let out = dir.path().join(format!("{replacement}.csv"));
-        let (code, _, stderr) = clean(&input, &out, &["--replacement", replacement]);
+        let (code, _, stderr) = clean(
+            &input,
+            &out,
+            &["--resolution", "thesis", "--replacement", replacement],
+        );
         assert_eq!(code, Some(0), "{stderr}");
         labels.push(labels_per_class(
             &dir.path().join(format!("{replacement}.changes.csv")),
