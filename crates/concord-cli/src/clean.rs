@@ -3,8 +3,10 @@
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
 //! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
-//! input unless `--force`.
+//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`, plus `output_set`: the size
+//! and SHA-256 of the data and the change log, which `concord verify OUT` checks). The three
+//! are one output set (`output.rs`): every path is checked before any work, none of them is
+//! replaced without `--force`, and a reader never sees data next to another run's change log.
 //!
 //! # `concord clean --json`
 //!
@@ -21,11 +23,10 @@
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
 use std::collections::HashMap;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use concord_data::io::{ensure_not_input, write_with};
+use concord_data::io::{Format, encode};
 use concord_data::{Dataset, progress::Progress};
 use concord_options::{
     CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
@@ -35,6 +36,7 @@ use concord_options::{
 use serde::Serialize;
 
 use crate::args::DataArgs;
+use crate::output::{Manifest, OutputSet, sibling};
 use crate::uncertainty::training;
 use crate::{CliError, print_report, progress};
 
@@ -138,13 +140,16 @@ struct Summary<'a> {
 
 /// Runs the command.
 pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
-    let data = args.data.read()?;
     let config = config(args)?;
+    let format = Format::of(&args.output)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
-    for out in [&args.output, &changes_path, &report_path] {
-        ensure_not_input(out, &[&args.data.file], args.force)?;
-    }
+    let mut pending = OutputSet::new(args.force)
+        .file(&args.output)
+        .file(&changes_path)
+        .seal(&report_path)
+        .prepare(&[&args.data.file])?;
+    let data = args.data.read()?;
     let rule = metric_rule(args, &data)?;
     let bar = progress::for_terminal(quiet);
     let (cleaned, passes) = if args.iterative {
@@ -157,11 +162,10 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     };
     let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
 
-    concord_data::io::write(&args.output, &cleaned.data)?;
-    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
-    write_with(&report_path, |out| {
-        out.write_all(cleaned.report.to_json().as_bytes())
-    })?;
+    pending.stage_file(&args.output, |out| encode(out, format, &cleaned.data))?;
+    pending.stage_file(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
+    let report = report_with_manifest(&cleaned.report)?;
+    pending.commit(|manifest| report(manifest))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -315,13 +319,21 @@ fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(Stri
         .collect()
 }
 
-/// `dir/stem.<suffix>` for `dir/stem.ext`.
-fn sibling(output: &Path, suffix: &str) -> PathBuf {
-    let stem = output
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    output.with_file_name(format!("{stem}.{suffix}"))
+/// The report's JSON with the output set's manifest added as `output_set` (what
+/// `concord verify` checks the data and change log against).
+fn report_with_manifest(
+    report: &CorrectionReport,
+) -> Result<impl FnOnce(&Manifest) -> String, CliError> {
+    let mut value =
+        serde_json::to_value(report).map_err(|e| CliError::Output(format!("report: {e}")))?;
+    Ok(move |manifest: &Manifest| {
+        if let Some(object) = value.as_object_mut() {
+            // A Manifest is plain strings and integers: it always serialises.
+            let manifest = serde_json::to_value(manifest).expect("manifest serialises");
+            object.insert("output_set".into(), manifest);
+        }
+        serde_json::to_string_pretty(&value).expect("JSON value serialises") + "\n"
+    })
 }
 
 pub(crate) fn options_error(e: OptionsError) -> CliError {

@@ -7,6 +7,7 @@
 //! concord uncertainty FILE --method split|anchored|dropout|ensemble [--epochs E] [--seed S] [--top K] [--json]
 //! concord demo [--out DIR]
 //! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S]
+//! concord verify OUT [--json]
 //! concord clean FILE -o OUT [--detector ue|cva|consensus|classifier] [--threshold T|auto] [--mf F]
 //!               [--select greedy|proportional|kde] [--seed S] [--iterative] [--velocity A=S,...] [--json]
 //! ```
@@ -105,6 +106,9 @@ enum Command {
     /// Conflicts, uncertainty and the option classes `clean` would form, without changing
     /// the file: `audit.json` and an HTML page with SVG plots in `--report DIR`.
     Audit(audit::AuditArgs),
+    /// Check that `clean`'s output set is whole: the data and change log match the sizes
+    /// and SHA-256 hashes their report carries (exit 2 naming the file that differs).
+    Verify(output::VerifyArgs),
 }
 
 fn main() -> ExitCode {
@@ -116,6 +120,7 @@ fn main() -> ExitCode {
         Command::Clean(args) => clean::run(args, cli.quiet),
         Command::Demo(args) => demo::run(args, cli.quiet),
         Command::Audit(args) => audit::run(args, cli.quiet),
+        Command::Verify(args) => output::run_verify(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

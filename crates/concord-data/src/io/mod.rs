@@ -163,12 +163,22 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, Da
 pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
     let path = path.as_ref();
     let format = Format::of(path)?;
-    write_with(path, |out| match format {
+    write_with(path, |out| encode(out, format, data))
+}
+
+/// Writes a dataset in `format` to `out` (`.npz` needs to seek back into what it wrote).
+/// For callers that manage the file themselves, such as the CLI's output sets.
+pub fn encode<W: std::io::Write + std::io::Seek>(
+    out: &mut W,
+    format: Format,
+    data: &Dataset,
+) -> std::io::Result<()> {
+    match format {
         Format::Csv => csv::write(out, data),
         Format::Json => json::write(out, data),
         Format::Npy => npy::write_npy(out, data),
         Format::Npz => npy::write_npz(out, data),
-    })
+    }
 }
 
 fn read_error(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
