@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use concord_data::ActionDim;
-use concord_data::io::{Columns, OptionalColumn, ReadOptions};
+use concord_data::io::{Columns, Limits, OptionalColumn, ReadOptions};
 
 use crate::CliError;
 
@@ -35,15 +35,53 @@ pub struct DataArgs {
     /// Declare an action column continuous on a range, e.g. 'vx=-1,1' (repeatable).
     #[arg(long, value_name = "COL=LOW,HIGH")]
     pub continuous: Vec<String>,
+    /// Largest amount of memory the file's values may take, e.g. '16G' or '500M' (bytes
+    /// without a suffix); a file that needs more is refused before it is loaded.
+    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = parse_size)]
+    pub max_memory: u64,
+}
+
+/// A size such as `4G`, `500M`, `64K` (powers of 1024) or plain bytes.
+fn parse_size(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let (number, unit) = match t.char_indices().find(|(_, c)| c.is_ascii_alphabetic()) {
+        Some((i, _)) => t.split_at(i),
+        None => (t, ""),
+    };
+    let shift = match unit.to_ascii_uppercase().trim_end_matches(['B', 'I']) {
+        "" => 0,
+        "K" => 10,
+        "M" => 20,
+        "G" => 30,
+        "T" => 40,
+        _ => return Err(format!("unknown unit '{unit}' (use K, M, G or T)")),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{text}' is not a size such as 4G or 500M"))?;
+    let bytes = value * f64::from(1u32 << (shift / 2)) * f64::from(1u32 << (shift - shift / 2));
+    if !(1.0..1.8e19).contains(&bytes) {
+        return Err(format!("'{text}' is not a size between 1 byte and 16 EiB"));
+    }
+    Ok(bytes as u64)
 }
 
 impl DataArgs {
     /// The library's read options for these arguments.
     pub fn read_options(&self) -> Result<ReadOptions, CliError> {
         let mut action_dims = Vec::new();
+        let bad = |flag: &str, spec: &str, e: concord_data::DataError| {
+            let reason = match e {
+                concord_data::DataError::Shape(reason) => reason,
+                other => other.to_string(),
+            };
+            CliError::Usage(format!("{flag} {spec}: {reason}"))
+        };
         for spec in &self.discrete {
             let (name, values) = split_spec(spec, "--discrete")?;
-            action_dims.push((name, ActionDim::discrete(values)?));
+            let dim = ActionDim::discrete(values).map_err(|e| bad("--discrete", spec, e))?;
+            action_dims.push((name, dim));
         }
         for spec in &self.continuous {
             let (name, values) = split_spec(spec, "--continuous")?;
@@ -52,7 +90,15 @@ impl DataArgs {
                     "--continuous {spec}: expected COL=LOW,HIGH"
                 )));
             };
-            action_dims.push((name, ActionDim::continuous(low, high)?));
+            let dim = ActionDim::continuous(low, high).map_err(|e| bad("--continuous", spec, e))?;
+            action_dims.push((name, dim));
+        }
+        for (i, (name, _)) in action_dims.iter().enumerate() {
+            if action_dims[..i].iter().any(|(m, _)| m == name) {
+                return Err(CliError::Usage(format!(
+                    "--discrete/--continuous: column '{name}' is given a kind twice"
+                )));
+            }
         }
         Ok(ReadOptions {
             states: columns(self.states.as_deref()),
@@ -60,13 +106,32 @@ impl DataArgs {
             trajectory: optional_column(self.trajectory.as_deref()),
             step: optional_column(self.step.as_deref()),
             action_dims,
+            limits: Limits {
+                max_memory: self.max_memory,
+            },
             ..ReadOptions::default()
         })
     }
 
     /// Reads the dataset these arguments name.
     pub fn read(&self) -> Result<concord_data::Dataset, CliError> {
-        Ok(concord_data::io::read(&self.file, &self.read_options()?)?)
+        let options = self.read_options()?;
+        let data = concord_data::io::read(&self.file, &options)?;
+        // A kind given for a column that is not an action would silently do nothing.
+        let flags = self.discrete.iter().map(|s| ("--discrete", s));
+        for (flag, spec) in flags.chain(self.continuous.iter().map(|s| ("--continuous", s))) {
+            let name = spec
+                .split_once('=')
+                .map_or(spec.as_str(), |(n, _)| n.trim());
+            if !data.action_names().iter().any(|a| a == name) {
+                return Err(CliError::Usage(format!(
+                    "{flag} {spec}: '{name}' is not an action column of {} (actions: {})",
+                    self.file.display(),
+                    data.action_names().join(", ")
+                )));
+            }
+        }
+        Ok(data)
     }
 }
 
@@ -89,13 +154,30 @@ fn optional_column(arg: Option<&str>) -> OptionalColumn {
 }
 
 fn split_spec(spec: &str, flag: &str) -> Result<(String, Vec<f64>), CliError> {
-    let usage = || CliError::Usage(format!("{flag} {spec}: expected COL=V1,V2,..."));
-    let (name, list) = spec.split_once('=').ok_or_else(usage)?;
+    let usage = |why: String| CliError::Usage(format!("{flag} {spec}: {why}"));
+    let (name, list) = spec
+        .split_once('=')
+        .ok_or_else(|| usage("expected COL=V1,V2,...".into()))?;
+    let name = name.trim();
+    if name.is_empty() {
+        return Err(usage("no column name before '='".into()));
+    }
     let values = list
         .split(',')
-        .map(|v| v.trim().parse::<f64>().map_err(|_| usage()))
+        .map(|v| {
+            let v = v.trim();
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    usage(format!(
+                        "{} is not a finite number (expected COL=V1,V2,...)",
+                        concord_data::excerpt(v)
+                    ))
+                })
+        })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok((name.trim().to_owned(), values))
+    Ok((name.to_owned(), values))
 }
 
 #[cfg(test)]
@@ -119,6 +201,24 @@ mod tests {
             ("vx".into(), vec![-1.0, 0.0, 1.0])
         );
         assert!(split_spec("vx", "--discrete").is_err());
-        assert!(split_spec("vx=a", "--discrete").is_err());
+        let err = split_spec("vx=a", "--discrete").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "--discrete vx=a: 'a' is not a finite number (expected COL=V1,V2,...)"
+        );
+        assert!(split_spec("=1", "--discrete").is_err());
+    }
+
+    #[test]
+    fn sizes() {
+        assert_eq!(parse_size("4G"), Ok(4 << 30));
+        assert_eq!(parse_size("500M"), Ok(500 << 20));
+        assert_eq!(parse_size("1.5k"), Ok(1536));
+        assert_eq!(parse_size("123"), Ok(123));
+        assert_eq!(parse_size("2GiB"), Ok(2 << 30));
+        assert!(parse_size("0").is_err());
+        assert!(parse_size("-1G").is_err());
+        assert!(parse_size("4X").is_err());
+        assert!(parse_size("1e30").is_err());
     }
 }

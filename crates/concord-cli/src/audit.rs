@@ -3,7 +3,7 @@
 //! Option Class step would form — as `audit.json` plus an HTML page with SVG plots.
 //!
 //! ```text
-//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S] [--quiet]
+//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S] [--progress never|auto|always]
 //! ```
 //!
 //! The settings are the other commands' defaults: the Conflict Value Algorithm with `--sigma`
@@ -210,8 +210,8 @@ struct Files {
     plots: Vec<String>,
 }
 
-/// Runs the command; `quiet` turns the progress bar off.
-pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
+/// Runs the command; `when` says whether to report progress.
+pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
     let conflict_config = ConflictConfig {
         sigma: Sigma::new(args.sigma).map_err(conflict_error)?,
@@ -228,7 +228,7 @@ pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
     class_config.validate().map_err(options_error)?;
     prepare_dir(&args.report, &args.data.file)?;
 
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let conflicts =
         conflict_report(&data, &conflict_config, bar.as_ref()).map_err(conflict_error)?;
     let mut classes = option_classes(&data, &class_config, bar.as_ref()).map_err(options_error)?;

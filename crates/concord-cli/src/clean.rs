@@ -139,7 +139,7 @@ struct Summary<'a> {
 }
 
 /// Runs the command.
-pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
+pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
     let config = config(args)?;
     let format = Format::of(&args.output)?;
     let changes_path = sibling(&args.output, "changes.csv");
@@ -151,7 +151,7 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         .prepare(&[&args.data.file])?;
     let data = args.data.read()?;
     let rule = metric_rule(args, &data)?;
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let (cleaned, passes) = if args.iterative {
         iterate(&data, config, bar.as_ref())?
     } else {

@@ -99,11 +99,16 @@ impl<'a> Dimension<'a> {
     }
 }
 
-/// Runs the command; `quiet` turns the progress bar off.
-pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
+/// Runs the command; `when` says whether to report progress.
+pub fn run(args: &ConflictArgs, when: progress::When) -> Result<(), CliError> {
     let config = config(args).map_err(usage)?;
     let data = args.data.read()?;
-    let progress = progress::for_terminal(quiet);
+    if when != progress::When::Never
+        && let Some(note) = work_note(&data, &config)
+    {
+        eprintln!("concord: note: {note}");
+    }
+    let progress = progress::reporter(when);
     let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
     let output = Output {
         file: args.data.file.display().to_string(),
@@ -137,6 +142,29 @@ fn config(args: &ConflictArgs) -> Result<ConflictConfig, ConflictError> {
         joint: args.joint,
         mode,
         ..ConflictConfig::default()
+    })
+}
+
+/// Above this many pair-dimensions, exact mode says how much work it is about to do.
+const LARGE_WORK: f64 = 1e10;
+
+/// A warning for exact runs over very many pairs, with the scalable alternative.
+fn work_note(data: &concord_data::Dataset, config: &ConflictConfig) -> Option<String> {
+    if config.mode != Mode::Exact {
+        return None;
+    }
+    let rows = data.len() as f64;
+    let pairs = rows * (rows - 1.0) / 2.0;
+    let dims = data.action_dim() + usize::from(config.joint);
+    let work = pairs * dims as f64;
+    (work > LARGE_WORK).then(|| {
+        format!(
+            "exact mode compares all {pairs:.2e} pairs of {} rows in {dims} action \
+             dimension(s) ({work:.1e} pair-dimensions, quadratic in the rows): this can take \
+             a long time; --pruned 1e-3 compares only pairs whose state weight is at least \
+             1e-3, with error bounds",
+            data.len()
+        )
     })
 }
 

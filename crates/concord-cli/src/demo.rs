@@ -45,10 +45,10 @@ fn failed(e: impl std::fmt::Display) -> CliError {
 }
 
 /// Runs the command.
-pub fn run(args: &DemoArgs, quiet: bool) -> Result<(), CliError> {
+pub fn run(args: &DemoArgs, when: progress::When) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| failed(format!("{}: {e}", args.out.display())))?;
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let env = Obstacle2D::new(Obstacle2DConfig::default()).map_err(failed)?;
     let demonstrator = env
         .demonstrator(DemonstratorConfig::default())

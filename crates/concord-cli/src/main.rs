@@ -80,9 +80,14 @@ impl CliError {
     about = "Find and resolve conflicting demonstrations"
 )]
 struct Cli {
-    /// No progress bars.
+    /// No progress output (the same as --progress never).
     #[arg(long, global = true)]
     quiet: bool,
+    /// Progress on stderr: 'auto' draws a bar on a terminal and, elsewhere (a pipe, CI, a
+    /// notebook), prints a plain line every 10 s once work runs longer than that; 'always'
+    /// also prints plain lines from the start; 'never' prints none.
+    #[arg(long, global = true, value_enum, default_value = "auto")]
+    progress: progress::When,
     #[command(subcommand)]
     command: Command,
 }
@@ -90,36 +95,48 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Rows, columns, trajectories, per-column statistics, action space and problems.
+    #[command(allow_negative_numbers = true)]
     Inspect(inspect::InspectArgs),
     /// Conflicting demonstrations: per action dimension the matrix mean, per-row maxima and
     /// means, and the most conflicting pairs (Conflict Value Algorithm).
+    #[command(allow_negative_numbers = true)]
     Conflict(conflict::ConflictArgs),
     /// Per row and action dimension, a network's predicted mean and variance (split network:
     /// high variance marks conflicting demonstrations; JSON schema in `uncertainty.rs`).
+    #[command(allow_negative_numbers = true)]
     Uncertainty(uncertainty::UncertaintyArgs),
     /// Find the option classes (clusters of conflicting demonstrations), give each one
     /// label, and write the corrected dataset, its changes (CSV) and a report (JSON).
+    #[command(allow_negative_numbers = true)]
     Clean(clean::CleanArgs),
     /// The whole pipeline on built-in Obstacle2D data: conflicts, cleaning, and behavioural
     /// cloning on the dirty and the cleaned demonstrations, evaluated side by side.
+    #[command(allow_negative_numbers = true)]
     Demo(demo::DemoArgs),
     /// Conflicts, uncertainty and the option classes `clean` would form, without changing
     /// the file: `audit.json` and an HTML page with SVG plots in `--report DIR`.
+    #[command(allow_negative_numbers = true)]
     Audit(audit::AuditArgs),
     /// Check that `clean`'s output set is whole: the data and change log match the sizes
     /// and SHA-256 hashes their report carries (exit 2 naming the file that differs).
+    #[command(allow_negative_numbers = true)]
     Verify(output::VerifyArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let when = if cli.quiet {
+        progress::When::Never
+    } else {
+        cli.progress
+    };
     let result = match &cli.command {
         Command::Inspect(args) => inspect::run(args),
-        Command::Conflict(args) => conflict::run(args, cli.quiet),
-        Command::Uncertainty(args) => uncertainty::run(args, cli.quiet),
-        Command::Clean(args) => clean::run(args, cli.quiet),
-        Command::Demo(args) => demo::run(args, cli.quiet),
-        Command::Audit(args) => audit::run(args, cli.quiet),
+        Command::Conflict(args) => conflict::run(args, when),
+        Command::Uncertainty(args) => uncertainty::run(args, when),
+        Command::Clean(args) => clean::run(args, when),
+        Command::Demo(args) => demo::run(args, when),
+        Command::Audit(args) => audit::run(args, when),
         Command::Verify(args) => output::run_verify(args),
     };
     match result {

@@ -97,9 +97,9 @@ struct Row {
 }
 
 /// Runs the command.
-pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
+pub fn run(args: &UncertaintyArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let (estimator, prediction) = fit_predict(
         args.method,
         training(args.epochs, args.seed),

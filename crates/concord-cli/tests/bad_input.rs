@@ -60,7 +60,7 @@ const CASES: &[(&str, &[&str], &str)] = &[
     (
         "not_a_level.csv",
         &["--discrete", "vx=-1,0,1"],
-        ":4:5: column 'vx': action 0.5 is not one of the levels [-1.0, 0.0, 1.0]",
+        ":4:5: column 'vx': action 0.5 is not one of the levels [-1, 0, 1]",
     ),
     (
         "does_not_exist.csv",

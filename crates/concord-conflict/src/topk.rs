@@ -67,7 +67,8 @@ impl TopK {
         Self {
             k,
             floor,
-            heap: BinaryHeap::with_capacity(k + 1),
+            // `k` comes from the user (`--top`): reserve for at most 1024, grow past that.
+            heap: BinaryHeap::with_capacity(k.min(1024) + 1),
         }
     }
 

@@ -9,9 +9,10 @@ use crate::{ActionSpace, CellProblem, CellRef, DataError, Matrix};
 /// Invariants, checked on construction and kept by every method:
 /// - `M >= 1`, `N >= 1`, `K >= 1`; states are `M x N`, actions `M x K`;
 /// - every value is finite;
-/// - column names are unique, one per column;
+/// - column names are non-empty and unique, one per column;
 /// - the action space has `K` dimensions and every discrete action is one of its levels;
-/// - every row has a trajectory id, a step and an original row index.
+/// - every row has a trajectory id, a step and an original row index, and no two rows
+///   have the same original row index.
 ///
 /// Rows keep their input order. `original_row(i)` is the 0-based index of row `i` in the
 /// source it was read from, so a correction can always be traced to an input line.
@@ -142,6 +143,7 @@ impl DatasetBuilder {
         per_row("step", step.len())?;
         let original_row = self.original_row.unwrap_or_else(|| (0..m).collect());
         per_row("original_row", original_row.len())?;
+        check_distinct_rows(&original_row, &[])?;
         Ok(Dataset {
             states: self.states,
             actions: self.actions,
@@ -177,10 +179,41 @@ fn names_or_default(
 fn check_unique<'a>(names: impl Iterator<Item = &'a String>) -> Result<(), DataError> {
     let mut seen = HashSet::new();
     for name in names {
+        if name.is_empty() {
+            return Err(DataError::Shape("a column has an empty name".into()));
+        }
         if !seen.insert(name.as_str()) {
             return Err(DataError::Shape(format!(
-                "column name '{name}' is used twice"
+                "column name {} is used twice",
+                crate::excerpt(name)
             )));
+        }
+    }
+    Ok(())
+}
+
+/// Original row numbers name source rows, so none may repeat, within `new` or between
+/// `new` and `existing` (the rows already in a dataset being appended to).
+fn check_distinct_rows(new: &[usize], existing: &[usize]) -> Result<(), DataError> {
+    let repeated = |r: usize| {
+        DataError::Shape(format!(
+            "original_row {r} appears twice; every row must come from a different source row"
+        ))
+    };
+    // Rows read from a file, and appended batches numbered after the existing ones, are
+    // increasing: then no set is needed.
+    let increasing = new.windows(2).all(|w| w[0] < w[1]);
+    let after = match (existing.iter().max(), new.first()) {
+        (Some(&last), Some(&first)) => first > last,
+        _ => true,
+    };
+    if increasing && after {
+        return Ok(());
+    }
+    let mut seen: HashSet<usize> = existing.iter().copied().collect();
+    for &r in new {
+        if !seen.insert(r) {
+            return Err(repeated(r));
         }
     }
     Ok(())
@@ -329,7 +362,8 @@ impl Dataset {
             .collect()
     }
 
-    /// A dataset of the given rows, in the given order (repeats allowed).
+    /// A dataset of the given rows, in the given order (each row at most once: rows keep
+    /// distinct original row numbers).
     pub fn select_rows(&self, rows: &[usize]) -> Result<Dataset, DataError> {
         if rows.is_empty() {
             return Err(DataError::Shape("cannot select zero rows".into()));
@@ -339,6 +373,13 @@ impl Dataset {
                 "row {bad} out of range for {} rows",
                 self.len()
             )));
+        }
+        let mut picked = vec![false; self.len()];
+        if let Some(&twice) = rows
+            .iter()
+            .find(|&&i| std::mem::replace(&mut picked[i], true))
+        {
+            return Err(DataError::Shape(format!("row {twice} is selected twice")));
         }
         Ok(self.select_rows_unchecked(rows))
     }
@@ -373,6 +414,7 @@ impl Dataset {
                 "cannot append: the action spaces differ".into(),
             ));
         }
+        check_distinct_rows(&other.original_row, &self.original_row)?;
         self.states.append_rows(&other.states)?;
         self.actions.append_rows(&other.actions)?;
         self.trajectory.extend_from_slice(&other.trajectory);

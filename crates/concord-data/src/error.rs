@@ -73,15 +73,57 @@ pub enum CellProblem {
 impl fmt::Display for CellProblem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CellProblem::NotNumeric(text) => write!(f, "'{text}' is not a number"),
+            CellProblem::NotNumeric(text) => write!(f, "{} is not a number", excerpt(text)),
             CellProblem::NotFinite(v) => write!(f, "{v} is not a finite number"),
             CellProblem::NotALevel { value, levels } => {
-                write!(f, "action {value} is not one of the levels {levels:?}")
+                let levels: Vec<String> = levels.iter().map(|&l| show_number(l)).collect();
+                write!(
+                    f,
+                    "action {} is not one of the levels [{}]",
+                    show_number(*value),
+                    levels.join(", ")
+                )
             }
             CellProblem::NotAnIndex(text) => {
-                write!(f, "'{text}' is not a non-negative integer")
+                write!(f, "{} is not a non-negative integer", excerpt(text))
             }
         }
+    }
+}
+
+/// A number as a message shows it: as written in the usual range, else in scientific
+/// notation with the shortest digits that identify it (never 309 digits for `1.7e308`).
+pub fn show_number(v: f64) -> String {
+    let magnitude = v.abs();
+    if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&magnitude) {
+        let plain = format!("{v}");
+        if plain.len() <= 16 {
+            return plain;
+        }
+        return format!("{v:.6}").trim_end_matches('0').to_owned();
+    }
+    format!("{v:e}")
+}
+
+/// Text from a file as a message quotes it: in quotes, control characters escaped, at most
+/// 40 characters (then `...` and the full length), so one bad cell never floods a terminal.
+pub fn excerpt(text: &str) -> String {
+    const MAX: usize = 40;
+    let chars = text.chars().count();
+    let shown: String = text
+        .chars()
+        .take(MAX)
+        .flat_map(char::escape_default)
+        .collect();
+    if chars > MAX {
+        let hint = if text.contains('"') || text.contains('\n') {
+            "; an unclosed quote?"
+        } else {
+            ""
+        };
+        format!("'{shown}...' ({} bytes{hint})", text.len())
+    } else {
+        format!("'{shown}'")
     }
 }
 
@@ -189,6 +231,22 @@ pub enum DataError {
     WouldOverwriteInput {
         /// The output path.
         path: PathBuf,
+    },
+    /// A file that would need more memory than the caller allows
+    /// ([`crate::io::Limits::max_memory`]).
+    #[error(
+        "{}: needs about {} MB, more than the limit of {} MB (raise it with --max-memory)",
+        path.display(),
+        needed / 1_000_000,
+        limit / 1_000_000
+    )]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Bytes the data would take.
+        needed: u64,
+        /// The limit, in bytes.
+        limit: u64,
     },
     /// In-memory parts that do not fit together (lengths, dimensions, names).
     #[error("invalid dataset: {0}")]

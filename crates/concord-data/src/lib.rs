@@ -52,7 +52,7 @@ mod summary;
 
 pub use action::{ActionDim, ActionSpace, Inference};
 pub use dataset::{Dataset, DatasetBuilder};
-pub use error::{CellProblem, CellRef, DataError};
+pub use error::{CellProblem, CellRef, DataError, excerpt, show_number};
 pub use matrix::Matrix;
 pub use normalise::Normaliser;
 pub use summary::{ColumnSummary, Role};

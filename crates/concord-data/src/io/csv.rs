@@ -34,19 +34,30 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
             path: path.to_path_buf(),
         });
     }
+    if let Some(j) = header.iter().position(String::is_empty) {
+        return Err(super::format_error(
+            path,
+            format!(
+                "line 1, column {}: the column has no name (every column needs one; a \
+                 pandas index? write the file with index=False)",
+                j + 1
+            ),
+        ));
+    }
     let layout = select::resolve(path, &header, options)?;
     let action_names: Vec<String> = layout.actions.iter().map(|&j| header[j].clone()).collect();
     let levels = select::overrides(options, &action_names);
 
+    // Every selected cell is stored as 8 bytes (trajectory and step as 4).
+    let bytes_per_row = 8 * (layout.states.len() + layout.actions.len()) as u64
+        + 4 * u64::from(layout.trajectory.is_some())
+        + 4 * u64::from(layout.step.is_some());
     let mut record = ByteRecord::new();
     let mut rows = Rows::default();
     while reader
         .read_byte_record(&mut record)
         .map_err(|e| csv_error(path, e))?
     {
-        if rows.count == 0 {
-            rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
-        }
         let line = record
             .position()
             .map_or(rows.count as u64 + 2, |p| p.line());
@@ -58,6 +69,12 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
                 found: record.len(),
             });
         }
+        if rows.count == 0 {
+            rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
+        }
+        options
+            .limits
+            .check(path, (rows.count as u64 + 1).saturating_mul(bytes_per_row))?;
         let cell = |j: usize| CellRef::File {
             path: path.to_path_buf(),
             line,
@@ -135,12 +152,20 @@ struct Rows {
 
 impl Rows {
     /// Reserves for the row count the file size suggests, so that a large file is read
-    /// without the buffers doubling past the data's size.
+    /// without the buffers doubling past the data's size. Never more than the file can
+    /// hold: every cell takes at least two bytes (a digit and a separator).
     fn reserve(&mut self, layout: &Layout, file_len: u64, first_record_bytes: usize) {
-        let estimate = (file_len / first_record_bytes.max(1) as u64) as usize;
-        let rows = estimate + estimate / 16 + 16;
-        self.states.reserve(rows * layout.states.len());
-        self.actions.reserve(rows * layout.actions.len());
+        let estimate = file_len / first_record_bytes.max(1) as u64;
+        let rows = estimate.saturating_add(estimate / 16 + 16);
+        let most_cells = usize::try_from(file_len / 2 + 16).unwrap_or(usize::MAX);
+        let cells = |cols: usize| {
+            usize::try_from(rows.saturating_mul(cols as u64))
+                .unwrap_or(usize::MAX)
+                .min(most_cells)
+        };
+        let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(most_cells);
+        self.states.reserve(cells(layout.states.len()));
+        self.actions.reserve(cells(layout.actions.len()));
         if layout.trajectory.is_some() {
             self.trajectory.reserve(rows);
         }
@@ -169,8 +194,8 @@ impl Rows {
 fn csv_error(path: &Path, e: ::csv::Error) -> DataError {
     let line = e.position().map(|p| p.line());
     let message = match line {
-        Some(line) => format!("line {line}: {e}"),
-        None => e.to_string(),
+        Some(line) => format!("line {line}: {}", super::one_line(&e.to_string())),
+        None => super::one_line(&e.to_string()),
     };
     match e.into_kind() {
         ::csv::ErrorKind::Io(source) => DataError::Read {

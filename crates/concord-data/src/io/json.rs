@@ -11,6 +11,8 @@ use crate::{ActionSpace, DataError, Dataset, Matrix};
 
 const FORMAT: &str = "concord-dataset";
 const VERSION: u32 = 1;
+/// The largest source row a file may cite: trajectory ids and steps are `u32` too.
+const MAX_ROW: usize = u32::MAX as usize;
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,6 +34,9 @@ struct JsonDataset {
 }
 
 pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+    let file_len = std::fs::metadata(path).map_err(read_error(path))?.len();
+    // Parsed values take about as much memory as their text.
+    options.limits.check(path, file_len.saturating_mul(2))?;
     let text = std::fs::read(path).map_err(read_error(path))?;
     if text.iter().all(u8::is_ascii_whitespace) {
         return Err(DataError::Empty {
@@ -41,15 +46,21 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
     let doc: JsonDataset = serde_json::from_slice(&text).map_err(|e| {
         format_error(
             path,
-            format!("line {}, column {}: {e}", e.line(), e.column()),
+            format!(
+                "line {}, column {}: {}",
+                e.line(),
+                e.column(),
+                super::one_line(&e.to_string())
+            ),
         )
     })?;
     if doc.format != FORMAT || doc.version != VERSION {
         return Err(format_error(
             path,
             format!(
-                "expected format \"{FORMAT}\" version {VERSION}, found \"{}\" version {}",
-                doc.format, doc.version
+                "expected format \"{FORMAT}\" version {VERSION}, found {} version {}",
+                crate::excerpt(&doc.format),
+                doc.version
             ),
         ));
     }
@@ -70,6 +81,14 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
                 expected: rows,
             });
         }
+    }
+    if let Some(rows) = &doc.original_row
+        && let Some((i, &r)) = rows.iter().enumerate().find(|(_, r)| **r > MAX_ROW)
+    {
+        return Err(format_error(
+            path,
+            format!("original_row[{i}] = {r} is not a row number (at most {MAX_ROW})"),
+        ));
     }
     let matrix = |what: &str, rows: &[Vec<f64>]| {
         Matrix::from_rows(rows).map_err(|e| format_error(path, format!("{what}: {e}")))

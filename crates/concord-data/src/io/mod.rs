@@ -104,6 +104,41 @@ pub struct ReadOptions {
     /// Action kinds fixed by the caller, by column name; they win over the file and over
     /// inference. Discrete levels given here are checked on every row.
     pub action_dims: Vec<(String, ActionDim)>,
+    /// Resource limits every reader checks before it allocates.
+    pub limits: Limits,
+}
+
+/// What a reader may allocate for one file, checked before allocating (a file that claims
+/// more fails with [`DataError::TooLarge`] instead of exhausting memory).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Bytes of values (8 per cell read) and, for JSON, of file text.
+    pub max_memory: u64,
+}
+
+impl Limits {
+    /// 4 GiB: 500 million values, e.g. 5 million frames of 100 columns.
+    pub const DEFAULT_MAX_MEMORY: u64 = 4 << 30;
+
+    /// Fails when `bytes` are more than the limit allows.
+    pub fn check(&self, path: &Path, bytes: u64) -> Result<(), DataError> {
+        if bytes > self.max_memory {
+            return Err(DataError::TooLarge {
+                path: path.to_path_buf(),
+                needed: bytes,
+                limit: self.max_memory,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_memory: Self::DEFAULT_MAX_MEMORY,
+        }
+    }
 }
 
 /// The file formats, by extension.
@@ -144,12 +179,17 @@ impl Format {
 /// compare).
 pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, DataError> {
     let path = path.as_ref();
-    let data = match Format::of(path)? {
-        Format::Csv => csv::read(path, options)?,
-        Format::Json => json::read(path, options)?,
-        Format::Npy => npy::read_npy(path, options)?,
-        Format::Npz => npy::read_npz(path, options)?,
+    let read = match Format::of(path)? {
+        Format::Csv => csv::read(path, options),
+        Format::Json => json::read(path, options),
+        Format::Npy => npy::read_npy(path, options),
+        Format::Npz => npy::read_npz(path, options),
     };
+    // Every error of a file names it, also those of the checks shared with in-memory data.
+    let data = read.map_err(|e| match e {
+        DataError::Shape(message) => format_error(path, message),
+        other => other,
+    })?;
     if data.len() < 2 {
         return Err(DataError::TooFewRows {
             path: path.to_path_buf(),
@@ -193,4 +233,14 @@ fn format_error(path: &Path, message: impl Into<String>) -> DataError {
         path: PathBuf::from(path),
         message: message.into(),
     }
+}
+
+/// A library's message as one short line: its first line, at most 200 characters.
+fn one_line(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default().trim();
+    let mut line: String = first.chars().take(200).collect();
+    if line.len() < first.len() {
+        line.push_str("...");
+    }
+    line
 }

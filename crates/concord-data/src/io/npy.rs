@@ -4,12 +4,12 @@ use std::fs::File;
 use std::io::{BufReader, Read, Seek, Write};
 use std::path::Path;
 
-use npyz::{DType, NpyFile, Order, TypeChar, WriterBuilder};
+use npyz::{DType, NpyFile, NpyHeader, Order, TypeChar, WriterBuilder};
 use zip::ZipArchive;
 use zip::write::SimpleFileOptions;
 
 use super::select::{self, Parts, as_index};
-use super::{ReadOptions, format_error, read_error};
+use super::{Limits, ReadOptions, format_error, read_error};
 use crate::{DataError, Dataset, Matrix};
 
 /// A numeric array read from a `.npy` stream, as `f64`, row-major.
@@ -40,35 +40,76 @@ impl Array {
     }
 }
 
-fn read_array(path: &Path, name: &str, reader: impl Read) -> Result<Array, DataError> {
-    let bad = |e: std::io::Error| format_error(path, format!("'{name}': {e}"));
-    let npy = NpyFile::new(reader).map_err(bad)?;
-    let shape: Vec<usize> = npy.shape().iter().map(|&d| d as usize).collect();
-    let order = npy.order();
-    let DType::Plain(ty) = npy.dtype() else {
-        return Err(format_error(
-            path,
-            format!("'{name}': structured arrays are not supported"),
-        ));
+/// The longest `.npy` header read (NumPy itself refuses more than 10,000 bytes by default).
+const MAX_HEADER: usize = 1 << 16;
+
+/// Reads one `.npy` array from `reader`, which holds at most `available` bytes. The header
+/// is checked before anything is allocated: its length, the shape (at most 2 dimensions,
+/// a product that fits), and the data's size against `available` and the memory limit.
+/// Bytes after the data are an error.
+fn read_array(
+    path: &Path,
+    name: &str,
+    mut reader: impl Read,
+    available: u64,
+    limits: &Limits,
+) -> Result<Array, DataError> {
+    let bad = |message: String| format_error(path, format!("'{name}': {message}"));
+    let io = |e: std::io::Error| bad(super::one_line(&e.to_string()));
+    let prefix = read_prefix(&mut reader, available).map_err(&bad)?;
+    let shape = declared_shape(&prefix).map_err(&bad)?;
+    let remaining = available.saturating_sub(prefix.len() as u64);
+    let too_big = || {
+        bad(format!(
+            "shape {shape:?} is larger than the {remaining} bytes the file holds"
+        ))
     };
+    // Checked before npyz sees the header: it multiplies the dimensions unchecked.
+    let cells = shape
+        .iter()
+        .try_fold(1u64, |n, &d| n.checked_mul(d))
+        .filter(|&n| n <= remaining)
+        .ok_or_else(too_big)?;
+    let header = NpyHeader::from_reader(&prefix[..]).map_err(io)?;
+    let DType::Plain(ty) = header.dtype() else {
+        return Err(bad("structured arrays are not supported".into()));
+    };
+    let item = ty.num_bytes().unwrap_or(0) as u64;
+    if cells.saturating_mul(item) > remaining {
+        return Err(too_big());
+    }
+    limits.check(path, cells.saturating_mul(8))?;
+    let shape: Vec<usize> = shape.iter().map(|&d| d as usize).collect();
+    let npy = NpyFile::with_header(header, &mut reader);
+    let order = npy.order();
     let values: Vec<f64> = match (ty.type_char(), ty.size_field()) {
-        (TypeChar::Float, 8) => npy.into_vec::<f64>().map_err(bad)?,
-        (TypeChar::Float, 4) => widen(npy.into_vec::<f32>().map_err(bad)?, f64::from),
-        (TypeChar::Int, 8) => widen(npy.into_vec::<i64>().map_err(bad)?, |v| v as f64),
-        (TypeChar::Int, 4) => widen(npy.into_vec::<i32>().map_err(bad)?, f64::from),
-        (TypeChar::Int, 2) => widen(npy.into_vec::<i16>().map_err(bad)?, f64::from),
-        (TypeChar::Int, 1) => widen(npy.into_vec::<i8>().map_err(bad)?, f64::from),
-        (TypeChar::Uint, 8) => widen(npy.into_vec::<u64>().map_err(bad)?, |v| v as f64),
-        (TypeChar::Uint, 4) => widen(npy.into_vec::<u32>().map_err(bad)?, f64::from),
-        (TypeChar::Uint, 2) => widen(npy.into_vec::<u16>().map_err(bad)?, f64::from),
-        (TypeChar::Uint, 1) => widen(npy.into_vec::<u8>().map_err(bad)?, f64::from),
+        (TypeChar::Float, 8) => npy.into_vec::<f64>().map_err(io)?,
+        (TypeChar::Float, 4) => widen(npy.into_vec::<f32>().map_err(io)?, f64::from),
+        (TypeChar::Int, 8) => widen(npy.into_vec::<i64>().map_err(io)?, |v| v as f64),
+        (TypeChar::Int, 4) => widen(npy.into_vec::<i32>().map_err(io)?, f64::from),
+        (TypeChar::Int, 2) => widen(npy.into_vec::<i16>().map_err(io)?, f64::from),
+        (TypeChar::Int, 1) => widen(npy.into_vec::<i8>().map_err(io)?, f64::from),
+        (TypeChar::Uint, 8) => widen(npy.into_vec::<u64>().map_err(io)?, |v| v as f64),
+        (TypeChar::Uint, 4) => widen(npy.into_vec::<u32>().map_err(io)?, f64::from),
+        (TypeChar::Uint, 2) => widen(npy.into_vec::<u16>().map_err(io)?, f64::from),
+        (TypeChar::Uint, 1) => widen(npy.into_vec::<u8>().map_err(io)?, f64::from),
         _ => {
-            return Err(format_error(
-                path,
-                format!("'{name}': dtype {ty} is not a real number type"),
-            ));
+            return Err(bad(format!("dtype {ty} is not a real number type")));
         }
     };
+    let mut extra = Vec::new();
+    reader.take(1 << 20).read_to_end(&mut extra).map_err(io)?;
+    if !extra.is_empty() {
+        let more = if extra.len() == 1 << 20 {
+            "at least "
+        } else {
+            ""
+        };
+        return Err(bad(format!(
+            "{more}{} byte(s) after the data its shape {shape:?} describes",
+            extra.len()
+        )));
+    }
     let values = match (order, &shape[..]) {
         (Order::Fortran, [rows, cols]) => fortran_to_c(&values, *rows, *cols),
         _ => values,
@@ -88,6 +129,75 @@ fn read_array(path: &Path, name: &str, reader: impl Read) -> Result<Array, DataE
     Ok(Array { shape, values })
 }
 
+/// The magic string, version, header length and header of a `.npy` stream.
+fn read_prefix(reader: &mut impl Read, available: u64) -> Result<Vec<u8>, String> {
+    let mut prefix = vec![0u8; 10];
+    reader
+        .read_exact(&mut prefix)
+        .map_err(|_| "too short for a .npy header".to_owned())?;
+    if &prefix[..6] != b"\x93NUMPY" {
+        return Err("not a .npy array (no \\x93NUMPY magic string)".into());
+    }
+    let (len, start) = match prefix[6] {
+        1 => (usize::from(u16::from_le_bytes([prefix[8], prefix[9]])), 10),
+        2 | 3 => {
+            let mut more = [0u8; 2];
+            reader
+                .read_exact(&mut more)
+                .map_err(|_| "too short for a .npy header".to_owned())?;
+            prefix.extend_from_slice(&more);
+            let len = u32::from_le_bytes([prefix[8], prefix[9], more[0], more[1]]);
+            (usize::try_from(len).unwrap_or(usize::MAX), 12)
+        }
+        v => {
+            return Err(format!(
+                ".npy format version {v} is not supported (1, 2 or 3)"
+            ));
+        }
+    };
+    if len > MAX_HEADER || (start + len) as u64 > available {
+        return Err(format!(
+            "the header claims {len} bytes (at most {MAX_HEADER}, within the file)"
+        ));
+    }
+    prefix.resize(start + len, 0);
+    reader
+        .read_exact(&mut prefix[start..])
+        .map_err(|_| format!("the header claims {len} bytes, but the file ends first"))?;
+    Ok(prefix)
+}
+
+/// The `shape` tuple of a `.npy` header dictionary, read before the header is handed to
+/// `npyz` (which multiplies the dimensions unchecked). At most 2 dimensions.
+fn declared_shape(prefix: &[u8]) -> Result<Vec<u64>, String> {
+    let text = String::from_utf8_lossy(prefix);
+    let unreadable = || "the header has no readable 'shape' tuple".to_owned();
+    let at = text.find("'shape'").ok_or_else(unreadable)?;
+    let rest = &text[at + "'shape'".len()..];
+    let open = rest.find('(').ok_or_else(unreadable)?;
+    let close = rest[open..].find(')').ok_or_else(unreadable)? + open;
+    if !rest[..open]
+        .trim()
+        .trim_start_matches(':')
+        .trim()
+        .is_empty()
+    {
+        return Err(unreadable());
+    }
+    let shape = rest[open + 1..close]
+        .split(',')
+        .map(str::trim)
+        .filter(|d| !d.is_empty())
+        .map(|d| d.parse::<u64>().map_err(|_| unreadable()))
+        .collect::<Result<Vec<u64>, _>>()?;
+    if shape.is_empty() || shape.len() > 2 {
+        return Err(format!(
+            "shape {shape:?}: expected 1 or 2 dimensions (a table of rows)"
+        ));
+    }
+    Ok(shape)
+}
+
 fn widen<T>(values: Vec<T>, f: impl Fn(T) -> f64) -> Vec<f64> {
     values.into_iter().map(f).collect()
 }
@@ -102,12 +212,14 @@ fn fortran_to_c(values: &[f64], rows: usize, cols: usize) -> Vec<f64> {
 
 pub(super) fn read_npy(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
     let file = File::open(path).map_err(read_error(path))?;
-    if file.metadata().map_err(read_error(path))?.len() == 0 {
+    let len = file.metadata().map_err(read_error(path))?.len();
+    if len == 0 {
         return Err(DataError::Empty {
             path: path.to_path_buf(),
         });
     }
-    let table = read_array(path, "array", BufReader::new(file))?.into_matrix(path, "array")?;
+    let table = read_array(path, "array", BufReader::new(file), len, &options.limits)?
+        .into_matrix(path, "array")?;
     let header: Vec<String> = (0..table.cols()).map(|j| format!("col_{j}")).collect();
     let layout = select::resolve(path, &header, options)?;
     let parts = select::split_table(path, &header, &table, &layout)?;
@@ -121,12 +233,20 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
             path: path.to_path_buf(),
         });
     }
-    let mut archive = ZipArchive::new(BufReader::new(file))
-        .map_err(|e| format_error(path, format!("not a valid .npz archive: {e}")))?;
-    let states = member(path, &mut archive, "states")?
+    let mut archive = ZipArchive::new(BufReader::new(file)).map_err(|e| {
+        format_error(
+            path,
+            format!(
+                "not a valid .npz archive: {}",
+                super::one_line(&e.to_string())
+            ),
+        )
+    })?;
+    let limits = &options.limits;
+    let states = member(path, &mut archive, "states", limits)?
         .ok_or_else(|| missing(path, &archive, "states"))?
         .into_matrix(path, "states")?;
-    let actions = member(path, &mut archive, "actions")?
+    let actions = member(path, &mut archive, "actions", limits)?
         .ok_or_else(|| missing(path, &archive, "actions"))?
         .into_matrix(path, "actions")?;
     let rows = states.rows();
@@ -145,7 +265,7 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
     };
     check_len("actions", actions.rows())?;
     let mut indices = |name: &str| -> Result<Option<Vec<u32>>, DataError> {
-        let Some(array) = member(path, &mut archive, name)? else {
+        let Some(array) = member(path, &mut archive, name, limits)? else {
             return Ok(None);
         };
         if array.shape.len() != 1 {
@@ -187,16 +307,27 @@ pub(super) fn read_npz(path: &Path, options: &ReadOptions) -> Result<Dataset, Da
 }
 
 /// The array `name` (stored as `name.npy`), if the archive has it.
+///
+/// Decompression is bounded: never more than the size the archive declares for the
+/// member (nor than the array's header needs, nor the memory limit), so a deflate bomb is
+/// refused instead of filling memory.
 fn member<R: Read + Seek>(
     path: &Path,
     archive: &mut ZipArchive<R>,
     name: &str,
+    limits: &Limits,
 ) -> Result<Option<Array>, DataError> {
     let entry = format!("{name}.npy");
     match archive.by_name(&entry) {
-        Ok(file) => read_array(path, name, file).map(Some),
+        Ok(file) => {
+            let declared = file.size();
+            read_array(path, name, file.take(declared), declared, limits).map(Some)
+        }
         Err(zip::result::ZipError::FileNotFound) => Ok(None),
-        Err(e) => Err(format_error(path, format!("'{entry}': {e}"))),
+        Err(e) => Err(format_error(
+            path,
+            format!("'{entry}': {}", super::one_line(&e.to_string())),
+        )),
     }
 }
 
