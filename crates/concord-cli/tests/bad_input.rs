@@ -1,105 +1,185 @@
-//! `concord inspect` on every file of `fixtures/bad/`: exit code 2 and one line on stderr
-//! that names the file and, where the format has them, the line and column.
+//! The bad-input corpus of `fixtures/bad/` (its `cases.tsv` lists every case: file,
+//! arguments, and the exact error line). `concord inspect`, `conflict` and `clean` must each
+//! exit with code 2 and print exactly that one line, which names the file (and the line and
+//! column where the format has them) — never a panic, never a flood.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 mod common;
 
-fn fixture(name: &str) -> PathBuf {
-    common::fixtures().join("bad").join(name)
+fn bad_dir() -> PathBuf {
+    common::fixtures().join("bad")
 }
 
-/// Runs `concord inspect` and returns (exit code, stderr).
-fn inspect(file: &str, extra: &[&str]) -> (Option<i32>, String) {
-    let path = fixture(file);
-    let mut args = vec!["inspect".as_ref(), path.as_os_str()];
-    args.extend(extra.iter().map(std::ffi::OsStr::new));
-    let (code, _, stderr) = common::run(&args);
+struct Case {
+    file: String,
+    args: Vec<String>,
+    expected: String,
+}
+
+fn cases() -> Vec<Case> {
+    let text = std::fs::read_to_string(bad_dir().join("cases.tsv")).unwrap();
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|line| {
+            let fields: Vec<&str> = line.split('\t').collect();
+            assert_eq!(fields.len(), 3, "cases.tsv: {line}");
+            Case {
+                file: fields[0].to_owned(),
+                args: fields[1].split_whitespace().map(str::to_owned).collect(),
+                expected: fields[2].to_owned(),
+            }
+        })
+        .collect()
+}
+
+/// Runs `concord <command> FILE ARGS..` (with an output for `clean`): exit code, stderr.
+fn run(command: &str, file: &Path, args: &[String], out: &Path) -> (Option<i32>, String) {
+    let mut all = vec![command.to_owned(), file.display().to_string()];
+    if command == "clean" {
+        all.extend(["-o".to_owned(), out.display().to_string()]);
+    }
+    all.extend(args.iter().cloned());
+    let (code, _, stderr) = common::run(&all);
     (code, stderr)
 }
 
-/// (file, extra arguments, what stderr must contain after the file's path)
-const CASES: &[(&str, &[&str], &str)] = &[
-    (
-        "not_finite_nan.csv",
-        &[],
-        ":3:4: column 'y': NaN is not a finite number",
-    ),
-    (
-        "not_finite_inf.csv",
-        &[],
-        ":4:3: column 'x': inf is not a finite number",
-    ),
-    (
-        "non_numeric.csv",
-        &[],
-        ":3:4: column 'y': 'abc' is not a number",
-    ),
-    ("ragged.csv", &[], ":3: 4 field(s), but the header has 5"),
-    (
-        "unknown_column.csv",
-        &["--states", "x,z"],
-        ":1: unknown column 'z'; available: trajectory, step, x, y, vx",
-    ),
-    ("empty.csv", &[], ":1: the file is empty"),
-    (
-        "header_only.csv",
-        &[],
-        ":2: the file has a header but no data rows",
-    ),
-    (
-        "one_row.csv",
-        &[],
-        ": 1 data row(s); a dataset needs at least 2",
-    ),
-    (
-        "length_mismatch.npz",
-        &[],
-        ": 'actions' has 2 rows, but 'states' has 3",
-    ),
-    (
-        "not_a_level.csv",
-        &["--discrete", "vx=-1,0,1"],
-        ":4:5: column 'vx': action 0.5 is not one of the levels [-1, 0, 1]",
-    ),
-    (
-        "does_not_exist.csv",
-        &[],
-        ": cannot read: No such file or directory (os error 2)",
-    ),
-];
-
 #[test]
-fn every_bad_fixture_exits_2_with_one_located_line() {
-    for (file, extra, expected) in CASES {
-        let (code, stderr) = inspect(file, extra);
-        assert_eq!(code, Some(2), "{file}: stderr {stderr}");
-        assert_eq!(stderr.lines().count(), 1, "{file}: {stderr}");
-        let path = fixture(file).display().to_string();
-        let want = format!("concord: error: {path}{expected}");
-        assert_eq!(stderr.trim_end(), want, "{file}");
+fn every_case_exits_2_with_its_one_line_in_every_command() {
+    let cases = cases();
+    assert!(cases.len() >= 100, "only {} cases", cases.len());
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.csv");
+    let mut failures = Vec::new();
+    for case in &cases {
+        let path = bad_dir().join(&case.file);
+        let want = format!(
+            "concord: error: {}",
+            case.expected.replace("{file}", &path.display().to_string())
+        );
+        for command in ["inspect", "conflict", "clean"] {
+            let (code, stderr) = run(command, &path, &case.args, &out);
+            let ok = code == Some(2) && stderr.lines().count() == 1 && stderr.trim_end() == want;
+            if !ok {
+                failures.push(format!(
+                    "{command} {} {:?}: exit {code:?}\n  want {want}\n  got  {}",
+                    case.file,
+                    case.args,
+                    stderr.trim_end()
+                ));
+            }
+        }
     }
+    assert!(!out.exists(), "a failed clean wrote its output");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
 fn every_file_in_fixtures_bad_has_a_case() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/bad");
-    for entry in std::fs::read_dir(dir).unwrap() {
+    let cases = cases();
+    let mut missing = Vec::new();
+    for entry in std::fs::read_dir(bad_dir()).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
-        if name != "README.md" {
-            assert!(
-                CASES.iter().any(|(f, ..)| *f == name),
-                "no test case for {name}"
-            );
+        let own = ["README.md", "cases.tsv", "make_bad.py"];
+        if !own.contains(&name.as_str()) && !cases.iter().any(|c| c.file == name) {
+            missing.push(name);
         }
     }
+    assert!(missing.is_empty(), "no case for {missing:?}");
 }
 
+/// Bad arguments: exit 2 and one line naming the flag.
 #[test]
-fn usage_errors_exit_2() {
-    let (code, stderr) = inspect("ragged.csv", &["--discrete", "vx"]);
-    assert_eq!(code, Some(2));
-    assert!(stderr.contains("expected COL=V1,V2"), "{stderr}");
+fn bad_arguments_name_their_flag() {
+    let file = bad_dir().join("valid_for_args.csv");
+    let file = file.display().to_string();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--discrete", "vx"],
+            "--discrete vx: expected COL=V1,V2,...",
+        ),
+        (
+            &["--discrete", "vx=a"],
+            "--discrete vx=a: 'a' is not a finite number (expected COL=V1,V2,...)",
+        ),
+        (
+            &["--continuous", "vx=1,-1"],
+            "--continuous vx=1,-1: continuous action bounds [1, -1] must be finite with low <= high",
+        ),
+        (
+            &["--continuous", "vx=-1"],
+            "--continuous vx=-1: expected COL=LOW,HIGH",
+        ),
+        (
+            &["--discrete", "vx=1", "--continuous", "vx=-1,1"],
+            "--discrete/--continuous: column 'vx' is given a kind twice",
+        ),
+        (
+            &["--discrete", "=1"],
+            "--discrete =1: no column name before '='",
+        ),
+    ];
+    for (args, want) in cases {
+        let mut all = vec!["inspect", file.as_str()];
+        all.extend(args.iter());
+        let (code, _, stderr) = common::run(&all);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert_eq!(
+            stderr.trim_end(),
+            format!("concord: error: {want}"),
+            "{args:?}"
+        );
+    }
     let (code, _, _) = common::run(&["inspect", "--no-such-flag"]);
     assert_eq!(code, Some(2));
+}
+
+/// Negative numbers are values, not flags (`--threshold -0.5` used to be "unexpected
+/// argument '-0'").
+#[test]
+fn negative_numbers_parse_as_values() {
+    let file = bad_dir().join("valid_for_args.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.csv");
+    let (code, _, stderr) = common::run(&[
+        "clean".as_ref(),
+        file.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--threshold".as_ref(),
+        "-0.5".as_ref(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("threshold -0.5 is outside [0, 1]"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = common::run(&[
+        "conflict".as_ref(),
+        file.as_os_str(),
+        "--sigma".as_ref(),
+        "-1".as_ref(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(!stderr.contains("unexpected argument"), "{stderr}");
+}
+
+/// `--top 1000000000000` used to abort allocating the top-pair heap.
+#[test]
+fn a_huge_top_does_not_allocate_for_it() {
+    let file = bad_dir().join("valid_for_args.csv").display().to_string();
+    let (code, stdout, stderr) = common::run(&[
+        "conflict",
+        &file,
+        "--top",
+        "1000000000000",
+        "--json",
+        "--progress",
+        "never",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let rows = v["rows"].as_u64().unwrap();
+    let listed = v["dimensions"][0]["top_pairs"].as_array().unwrap().len() as u64;
+    assert!(listed <= rows * (rows - 1) / 2);
 }

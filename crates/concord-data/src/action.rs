@@ -40,7 +40,9 @@ impl ActionDim {
     pub fn continuous(low: f64, high: f64) -> Result<Self, DataError> {
         if !(low.is_finite() && high.is_finite() && low <= high) {
             return Err(DataError::Shape(format!(
-                "continuous action bounds [{low}, {high}] must be finite with low <= high"
+                "continuous action bounds [{}, {}] must be finite with low <= high",
+                crate::show_number(low),
+                crate::show_number(high)
             )));
         }
         Ok(ActionDim::Continuous { low, high })
@@ -174,10 +176,23 @@ impl ActionSpace {
                 }
             };
             if !ok {
-                return Err(DataError::Shape(format!(
-                    "action dimension {k}: invalid {dim:?} (discrete levels must be finite, \
-                     sorted and unique; continuous bounds finite with low <= high)"
-                )));
+                let show = |values: &[f64]| {
+                    let shown: Vec<String> =
+                        values.iter().map(|&v| crate::show_number(v)).collect();
+                    shown.join(", ")
+                };
+                return Err(DataError::Shape(match dim {
+                    ActionDim::Continuous { low, high } => format!(
+                        "action dimension {k}: continuous bounds [{}]: expected finite \
+                         numbers with low <= high",
+                        show(&[*low, *high])
+                    ),
+                    ActionDim::Discrete { levels } => format!(
+                        "action dimension {k}: discrete levels [{}]: expected at least one, \
+                         finite, sorted and unique",
+                        show(levels)
+                    ),
+                }));
             }
         }
         Ok(())

@@ -105,6 +105,21 @@ pub fn show_number(v: f64) -> String {
     format!("{v:e}")
 }
 
+/// A size in bytes as a message shows it: `512 bytes`, `1.5 KiB`, `64.0 MiB`, `4.0 GiB`.
+pub fn show_bytes(bytes: u64) -> String {
+    const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
+    if bytes < 1024 {
+        return format!("{bytes} bytes");
+    }
+    let mut value = bytes as f64 / 1024.0;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < UNITS.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    format!("{value:.1} {}", UNITS[unit])
+}
+
 /// Text from a file as a message quotes it: in quotes, control characters escaped, at most
 /// 40 characters (then `...` and the full length), so one bad cell never floods a terminal.
 pub fn excerpt(text: &str) -> String {
@@ -235,10 +250,10 @@ pub enum DataError {
     /// A file that would need more memory than the caller allows
     /// ([`crate::io::Limits::max_memory`]).
     #[error(
-        "{}: needs about {} MB, more than the limit of {} MB (raise it with --max-memory)",
+        "{}: needs {} of memory, more than the limit of {} (raise it with --max-memory)",
         path.display(),
-        needed / 1_000_000,
-        limit / 1_000_000
+        show_bytes(*needed),
+        show_bytes(*limit)
     )]
     TooLarge {
         /// The file.

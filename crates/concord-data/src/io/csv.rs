@@ -29,7 +29,7 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
         .iter()
         .map(str::to_owned)
         .collect();
-    if header.iter().all(String::is_empty) {
+    if header.len() == 1 && header[0].is_empty() {
         return Err(DataError::Empty {
             path: path.to_path_buf(),
         });

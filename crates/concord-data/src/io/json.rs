@@ -43,6 +43,17 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
             path: path.to_path_buf(),
         });
     }
+    if let Some(&first) = text.iter().find(|b| !b.is_ascii_whitespace())
+        && first != b'{'
+    {
+        return Err(format_error(
+            path,
+            format!(
+                "line 1: expected a JSON object of format \"{FORMAT}\", found {}",
+                crate::excerpt(&String::from_utf8_lossy(&text[..text.len().min(20)]))
+            ),
+        ));
+    }
     let doc: JsonDataset = serde_json::from_slice(&text).map_err(|e| {
         format_error(
             path,
@@ -50,7 +61,12 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
                 "line {}, column {}: {}",
                 e.line(),
                 e.column(),
-                super::one_line(&e.to_string())
+                // serde_json ends its message with the position, given once already.
+                super::one_line(
+                    e.to_string()
+                        .rsplit_once(" at line ")
+                        .map_or(e.to_string().as_str(), |(m, _)| m)
+                )
             ),
         )
     })?;
@@ -65,6 +81,12 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
         ));
     }
     let rows = doc.states.len();
+    if rows == 0 {
+        return Err(DataError::TooFewRows {
+            path: path.to_path_buf(),
+            rows,
+        });
+    }
     let lengths = [
         ("actions", Some(doc.actions.len())),
         ("trajectory", doc.trajectory.as_ref().map(Vec::len)),

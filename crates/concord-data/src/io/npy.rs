@@ -36,6 +36,12 @@ impl Array {
 
     fn into_matrix(self, path: &Path, name: &str) -> Result<Matrix, DataError> {
         let (rows, cols) = self.as_table(path, name)?;
+        if rows == 0 {
+            return Err(DataError::TooFewRows {
+                path: path.to_path_buf(),
+                rows,
+            });
+        }
         Matrix::new(rows, cols, self.values)
     }
 }
@@ -155,9 +161,14 @@ fn read_prefix(reader: &mut impl Read, available: u64) -> Result<Vec<u8>, String
             ));
         }
     };
-    if len > MAX_HEADER || (start + len) as u64 > available {
+    if len > MAX_HEADER {
         return Err(format!(
-            "the header claims {len} bytes (at most {MAX_HEADER}, within the file)"
+            "the header claims {len} bytes, more than the {MAX_HEADER} allowed"
+        ));
+    }
+    if (start + len) as u64 > available {
+        return Err(format!(
+            "the header claims {len} bytes, more than the {available} bytes the file holds"
         ));
     }
     prefix.resize(start + len, 0);
