@@ -4,6 +4,7 @@
 //! ```text
 //! cargo xtask bench [NAME...] [--out DIR] [--quick]
 //! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...]
+//! cargo xtask fuzz [READER...] [--seconds S] [--runs N] [--seed S] [--out DIR]
 //! ```
 //!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
@@ -11,6 +12,7 @@
 //! point (tiled vs naive, parallel vs serial), plus absolute wall times for the record.
 
 mod bench;
+mod fuzz;
 mod reproduce;
 
 use std::path::PathBuf;
@@ -54,6 +56,23 @@ enum Command {
         #[arg(long, num_args = 1..)]
         only: Vec<String>,
     },
+    /// Mutation-fuzz the dataset readers (csv, json, npy, npz); fails on any crash or hang.
+    Fuzz {
+        /// Readers to fuzz (default: all).
+        readers: Vec<String>,
+        /// Seconds per reader.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// At most this many inputs per reader.
+        #[arg(long, default_value_t = u64::MAX)]
+        runs: u64,
+        /// Seed of the mutations.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Directory for fuzz.json and crashing inputs.
+        #[arg(long, default_value = "target/concord-fuzz")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -66,6 +85,14 @@ fn main() -> ExitCode {
             list,
         } => bench::run(&names, &out, quick, list),
         Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
+        Command::Fuzz {
+            readers,
+            seconds,
+            runs,
+            seed,
+            out,
+        } => fuzz_budget(seconds, runs, seed)
+            .and_then(|budget| fuzz::run(&readers, &out, &budget, std::path::Path::new("."))),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -96,4 +123,15 @@ fn select<'a, T>(
             })
         })
         .collect()
+}
+
+fn fuzz_budget(seconds: f64, max_runs: u64, seed: u64) -> Result<fuzz::Budget, String> {
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(format!("--seconds {seconds}: expected a positive number"));
+    }
+    Ok(fuzz::Budget {
+        per_reader: std::time::Duration::from_secs_f64(seconds),
+        max_runs,
+        seed,
+    })
 }
