@@ -10,7 +10,8 @@
 //! before decompressing or allocating).
 //!
 //! Every input must come back as `Ok` or `Err`: a panic is a **crash**, a read that takes
-//! longer than [`HANG`] a **hang**; both are saved to `OUT/crashes/` (copy them to
+//! longer than [`HANG`] a **hang** (one still running after [`STALL`] ends the run); all are
+//! saved to `OUT/crashes/` (copy them to
 //! `fixtures/fuzz/`, where `crates/concord-data/tests/random_bytes.rs` keeps them as
 //! regression tests). A run writes `OUT/fuzz.json` (runs, crashes, hangs, the slowest input
 //! per reader) and fails when anything crashed or hung. The same seed and run count give the
@@ -155,6 +156,7 @@ fn fuzz_reader(
         seconds: 0.0,
         saved: Vec::new(),
     };
+    let watchdog = Watchdog::start(&path, crashes, reader);
     let quiet_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let started = Instant::now();
@@ -168,8 +170,10 @@ fn fuzz_reader(
         };
         std::fs::write(&path, &input).map_err(|e| e.to_string())?;
         let t = Instant::now();
+        watchdog.reading(true);
         let outcome =
             std::panic::catch_unwind(AssertUnwindSafe(|| concord_data::io::read(&path, &options)));
+        watchdog.reading(false);
         let took = t.elapsed();
         result.runs += 1;
         result.slowest_ms = result.slowest_ms.max(took.as_secs_f64() * 1e3);
@@ -196,6 +200,46 @@ fn fuzz_reader(
     std::panic::set_hook(quiet_hook);
     result.seconds = started.elapsed().as_secs_f64();
     Ok(result)
+}
+
+/// A read still running after this long stops the whole run (a read cannot be
+/// interrupted): the input is saved first.
+const STALL: Duration = Duration::from_secs(30);
+
+/// Watches the current read from another thread; see [`STALL`].
+struct Watchdog {
+    state: std::sync::Arc<std::sync::Mutex<Option<Instant>>>,
+}
+
+impl Watchdog {
+    fn start(input: &Path, crashes: &Path, reader: &str) -> Self {
+        let state = std::sync::Arc::new(std::sync::Mutex::new(None::<Instant>));
+        let watched = std::sync::Arc::clone(&state);
+        let (input, saved) = (
+            input.to_path_buf(),
+            crashes.join(format!("hang-{reader}-stalled.{reader}")),
+        );
+        std::thread::spawn(move || {
+            loop {
+                std::thread::sleep(Duration::from_millis(500));
+                let since = *watched.lock().unwrap_or_else(|e| e.into_inner());
+                if since.is_some_and(|t| t.elapsed() > STALL) {
+                    let _ = std::fs::copy(&input, &saved);
+                    eprintln!(
+                        "xtask: a read has run for {} s; input saved as {}",
+                        STALL.as_secs(),
+                        saved.display()
+                    );
+                    std::process::exit(1);
+                }
+            }
+        });
+        Self { state }
+    }
+
+    fn reading(&self, now: bool) {
+        *self.state.lock().unwrap_or_else(|e| e.into_inner()) = now.then(Instant::now);
+    }
 }
 
 /// Bytes that often sit on a parser's edge.

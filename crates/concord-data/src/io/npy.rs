@@ -46,6 +46,9 @@ impl Array {
     }
 }
 
+/// How deeply a `.npy` header may nest brackets.
+const MAX_HEADER_NESTING: usize = 4;
+
 /// The longest `.npy` header read (NumPy itself refuses more than 10,000 bytes by default).
 const MAX_HEADER: usize = 1 << 16;
 
@@ -182,6 +185,22 @@ fn read_prefix(reader: &mut impl Read, available: u64) -> Result<Vec<u8>, String
 /// `npyz` (which multiplies the dimensions unchecked). At most 2 dimensions.
 fn declared_shape(prefix: &[u8]) -> Result<Vec<u64>, String> {
     let text = String::from_utf8_lossy(prefix);
+    // npyz's parser of the header's Python literal takes exponential time in the nesting
+    // of brackets (found by `cargo xtask fuzz`); a NumPy header nests at most 4 deep (a
+    // structured dtype's list of tuples inside the dictionary).
+    let mut depth = 0usize;
+    for c in text.chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        if depth > MAX_HEADER_NESTING {
+            return Err(format!(
+                "the header nests brackets more than {MAX_HEADER_NESTING} deep; not a NumPy header"
+            ));
+        }
+    }
     let unreadable = || "the header has no readable 'shape' tuple".to_owned();
     let at = text.find("'shape'").ok_or_else(unreadable)?;
     let rest = &text[at + "'shape'".len()..];
