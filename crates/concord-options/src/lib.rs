@@ -19,7 +19,9 @@
 //!
 //! [`option_classes`] runs one pass; [`IterativeCleaner`] runs one after every new trajectory
 //! with label reset and a warm-started detector. [`correction_outcome`] measures a correction
-//! with the opposing-pair metric behind the thesis' Table 4.4.
+//! with the opposing-pair metric behind the thesis' Table 4.4 and judges every rewritten row
+//! on the data's own scales ([`JudgeScales`]): invented actions (no demonstrator did that
+//! near the state) and stalled rows (a moving action rewritten to one that barely moves).
 //!
 //! ```
 //! use concord_data::{Dataset, Matrix, progress::Silent};
@@ -64,13 +66,17 @@
 //! 500-epoch stages); one iterative pass after a trajectory joins 2,110 rows 0.20 s with the
 //! warm-started network (goal: under 1 s, so a teacher in the loop does not wait).
 //!
-//! Main items: [`OptionClassConfig`] ([`Detector`], [`Threshold`], [`LabelSelector`],
+//! Main items: [`OptionClassConfig`] (with [`OptionClassConfig::thesis`], the thesis' step as
+//! written; [`Detector`], [`Threshold`], [`LabelSelector`],
 //! [`Coupling`], [`Growth`]); [`option_classes`] → [`Cleaned`] (the data, its
 //! [`CorrectionReport`] of [`OptionClass`]es and [`Change`]s, the per-row [`RowScores`] —
 //! normalised score, absolute strength, the split network's [`Prediction`] — and each
 //! channel's [`ChannelSelection`], all in the caller's row order); [`IterativeCleaner`] →
 //! [`Pass`] (its [`Cleaned`] carries the same);
-//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`],
+//! the metric: [`PairRule`], [`opposing_pairs`], [`correction_outcome`] → [`Outcome`]
+//! ([`JudgeScales`]), [`dropping_outcome`], [`episode_conflicts`] → [`EpisodeConflict`];
+//! the strategies: [`resolve`] ([`Strategy`]) → [`Resolved`] ([`Split`]),
+//! [`lerobot_episode_indices`];
 //! [`mean_step_length`]; [`OptionsError`].
 
 mod clean;
@@ -81,6 +87,8 @@ mod label;
 mod metrics;
 mod report;
 mod score;
+mod strategy;
+mod thesis;
 
 pub use clean::{ChannelSelection, Cleaned, option_classes};
 /// The split-network detector's prediction ([`RowScores::prediction`]) and the detector
@@ -93,7 +101,13 @@ pub use error::OptionsError;
 pub use iterative::{IterativeCleaner, Pass};
 pub use label::LabelReason;
 pub use metrics::{
-    DimensionOutcome, Outcome, PairRule, correction_outcome, mean_step_length, opposing_pairs,
+    DimensionOutcome, EpisodeConflict, JudgeScales, Outcome, PairRule, correction_outcome,
+    dropping_outcome, episode_conflicts, mean_step_length, opposing_pairs,
 };
-pub use report::{Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass, ScoreStats};
+pub use report::{
+    BehaviourOption, Change, ChannelSummary, CorrectionReport, HistogramBin, OptionClass,
+    ScoreStats, Stretch,
+};
 pub use score::RowScores;
+pub use strategy::{Resolved, Split, Strategy, lerobot_episode_indices, resolve};
+pub use thesis::{THESIS_MF, THESIS_THRESHOLD};
