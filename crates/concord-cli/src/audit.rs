@@ -3,7 +3,7 @@
 //! Option Class step would form — as `audit.json` plus an HTML page with SVG plots.
 //!
 //! ```text
-//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S] [--quiet]
+//! concord audit FILE --report DIR [--sigma S] [--top K] [--epochs E] [--seed S] [--progress never|auto|always]
 //! ```
 //!
 //! The settings are the other commands' defaults: the Conflict Value Algorithm with `--sigma`
@@ -204,8 +204,8 @@ struct Files {
     plots: Vec<String>,
 }
 
-/// Runs the command; `quiet` turns the progress bar off.
-pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
+/// Runs the command; `when` says whether to report progress.
+pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
     let conflict_settings = ConflictParams {
         sigma: args.sigma,
@@ -225,7 +225,7 @@ pub fn run(args: &AuditArgs, quiet: bool) -> Result<(), CliError> {
     .map_err(concord::Error::from)?;
     prepare_dir(&args.report, &args.data.file)?;
 
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let concord::Audit {
         conflicts,
         cleaning: classes,

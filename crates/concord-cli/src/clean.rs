@@ -5,7 +5,10 @@
 //! `<stem>.report.json` (`concord::schema::Report`, versioned by its `schema_version`:
 //! `rows`, `detector`, `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`,
 //! `stretches` and the whole `config` that reproduces it, plus `resolve` and
-//! `episode_conflicts` as below). Refuses to overwrite the input unless `--force`.
+//! `episode_conflicts` as below, and `output_set`: the size and SHA-256 of the data and the
+//! change log, which `concord verify OUT` checks). The three are one output set
+//! (`output.rs`): every path is checked before any work, none of them is replaced without
+//! `--force`, and a reader never sees data next to another run's change log.
 //!
 //! `--resolve` chooses what happens to the losing side of each conflict (the library's
 //! `Strategy`): `relabel` (default) rewrites it to the winning option; `drop-segments`
@@ -31,13 +34,12 @@
 //! | `episode_conflicts` | array | per pair of conflicting episodes of the input: `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions` (the library's `episode_conflicts`) |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind, Selection};
 use concord_data::Dataset;
-use concord_data::io::{ensure_not_input, write_with};
+use concord_data::io::{Format, encode};
 use concord_options::{
     CorrectionReport, EpisodeConflict, OptionsError, Outcome, PairRule, Split, Strategy,
     correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
@@ -46,6 +48,7 @@ use concord_options::{
 use serde::Serialize;
 
 use crate::args::DataArgs;
+use crate::output::{Manifest, OutputSet, sibling};
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -186,16 +189,19 @@ struct ResolveSummary<'a> {
 }
 
 /// Runs the command.
-pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
-    let data = args.data.read()?;
+pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
     let cleaner = cleaner(args)?;
+    let format = Format::of(&args.output)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
-    for out in [&args.output, &changes_path, &report_path] {
-        ensure_not_input(out, &[&args.data.file], args.force)?;
-    }
+    let mut pending = OutputSet::new(args.force)
+        .file(&args.output)
+        .file(&changes_path)
+        .seal(&report_path)
+        .prepare(&[&args.data.file])?;
+    let data = args.data.read()?;
     let rule = metric_rule(args, &data)?;
-    let bar = progress::for_terminal(quiet);
+    let bar = progress::reporter(when);
     let cleaned = if args.iterative {
         cleaner.clean_iteratively(&data, bar.as_ref())?
     } else {
@@ -223,9 +229,9 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     };
     let report_json = report_with(&cleaned.report_view(), &resolve_summary, &episodes)?;
 
-    concord_data::io::write(&args.output, &resolved.data)?;
-    write_with(&changes_path, |out| cleaned.write_changes_csv(out))?;
-    write_with(&report_path, |out| out.write_all(report_json.as_bytes()))?;
+    pending.stage_file(&args.output, |out| encode(out, format, &resolved.data))?;
+    pending.stage_file(&changes_path, |out| cleaned.write_changes_csv(out))?;
+    pending.commit(|manifest| sealed_report(report_json, manifest))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -324,7 +330,7 @@ fn report_with(
     report: &concord::schema::Report,
     resolve: &ResolveSummary<'_>,
     episodes: &[EpisodeConflict],
-) -> Result<String, CliError> {
+) -> Result<serde_json::Value, CliError> {
     let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
     let mut value = serde_json::to_value(report).map_err(failed)?;
     if let Some(object) = value.as_object_mut() {
@@ -337,7 +343,18 @@ fn report_with(
             serde_json::to_value(episodes).map_err(failed)?,
         );
     }
-    serde_json::to_string_pretty(&value).map_err(failed)
+    Ok(value)
+}
+
+/// The report as written: `report` with the output set's manifest added as `output_set`
+/// (what `concord verify` checks the data and change log against).
+fn sealed_report(mut report: serde_json::Value, manifest: &Manifest) -> String {
+    if let Some(object) = report.as_object_mut() {
+        // A Manifest is plain strings and integers: it always serialises.
+        let manifest = serde_json::to_value(manifest).expect("manifest serialises");
+        object.insert("output_set".into(), manifest);
+    }
+    serde_json::to_string_pretty(&report).expect("a JSON value serialises") + "\n"
 }
 
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
@@ -346,15 +363,6 @@ fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(Stri
         .enumerate()
         .map(|(k, name)| (name.clone(), report.changed_in(k)))
         .collect()
-}
-
-/// `dir/stem.<suffix>` for `dir/stem.ext`.
-fn sibling(output: &Path, suffix: &str) -> PathBuf {
-    let stem = output
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    output.with_file_name(format!("{stem}.{suffix}"))
 }
 
 pub(crate) fn options_error(e: OptionsError) -> CliError {

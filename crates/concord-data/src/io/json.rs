@@ -11,6 +11,8 @@ use crate::{ActionSpace, DataError, Dataset, Matrix};
 
 const FORMAT: &str = "concord-dataset";
 const VERSION: u32 = 1;
+/// The largest source row a file may cite: trajectory ids and steps are `u32` too.
+const MAX_ROW: usize = u32::MAX as usize;
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,28 +34,59 @@ struct JsonDataset {
 }
 
 pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataError> {
+    let file_len = std::fs::metadata(path).map_err(read_error(path))?.len();
+    // Parsed values take about as much memory as their text.
+    options.limits.check(path, file_len.saturating_mul(2))?;
     let text = std::fs::read(path).map_err(read_error(path))?;
     if text.iter().all(u8::is_ascii_whitespace) {
         return Err(DataError::Empty {
             path: path.to_path_buf(),
         });
     }
+    if let Some(&first) = text.iter().find(|b| !b.is_ascii_whitespace())
+        && first != b'{'
+    {
+        return Err(format_error(
+            path,
+            format!(
+                "line 1: expected a JSON object of format \"{FORMAT}\", found {}",
+                crate::excerpt(&String::from_utf8_lossy(&text[..text.len().min(20)]))
+            ),
+        ));
+    }
     let doc: JsonDataset = serde_json::from_slice(&text).map_err(|e| {
         format_error(
             path,
-            format!("line {}, column {}: {e}", e.line(), e.column()),
+            format!(
+                "line {}, column {}: {}",
+                e.line(),
+                e.column(),
+                // serde_json ends its message with the position, given once already.
+                super::one_line(
+                    e.to_string()
+                        .rsplit_once(" at line ")
+                        .map_or(e.to_string().as_str(), |(m, _)| m)
+                )
+            ),
         )
     })?;
     if doc.format != FORMAT || doc.version != VERSION {
         return Err(format_error(
             path,
             format!(
-                "expected format \"{FORMAT}\" version {VERSION}, found \"{}\" version {}",
-                doc.format, doc.version
+                "expected format \"{FORMAT}\" version {VERSION}, found {} version {}",
+                crate::excerpt(&doc.format),
+                doc.version
             ),
         ));
     }
     let rows = doc.states.len();
+    if rows == 0 {
+        return Err(DataError::TooFewRows {
+            path: path.to_path_buf(),
+            rows,
+        });
+    }
     let lengths = [
         ("actions", Some(doc.actions.len())),
         ("trajectory", doc.trajectory.as_ref().map(Vec::len)),
@@ -70,6 +103,14 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Dataset, DataEr
                 expected: rows,
             });
         }
+    }
+    if let Some(rows) = &doc.original_row
+        && let Some((i, &r)) = rows.iter().enumerate().find(|(_, r)| **r > MAX_ROW)
+    {
+        return Err(format_error(
+            path,
+            format!("original_row[{i}] = {r} is not a row number (at most {MAX_ROW})"),
+        ));
     }
     let matrix = |what: &str, rows: &[Vec<f64>]| {
         Matrix::from_rows(rows).map_err(|e| format_error(path, format!("{what}: {e}")))
