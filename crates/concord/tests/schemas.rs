@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use concord::{CleanParams, Dataset, DetectorKind, Matrix, schema};
+use concord::{CleanParams, Dataset, DetectorKind, Matrix, ResolutionKind, schema};
 
 /// Six trajectories across x in [0, 1]; on [0.4, 0.6] the even ones steer -1, the others +1.
 fn two_demonstrators() -> Dataset {
@@ -52,7 +52,10 @@ fn golden(name: &str, actual: &str) {
 }
 
 fn cleaning() -> concord::Cleaning {
+    // The thesis rule fills every part of the schema (channels, histograms, labels); the
+    // joint default leaves this 1-D fixture unchanged.
     CleanParams {
+        resolution: ResolutionKind::Thesis,
         detector: DetectorKind::Cva,
         seed: 4,
         ..CleanParams::default()
