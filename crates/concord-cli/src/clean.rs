@@ -2,9 +2,18 @@
 //!
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
-//! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite the
-//! input unless `--force`.
+//! `<stem>.report.json` (`concord::schema::Report`, versioned by its `schema_version`:
+//! `rows`, `detector`, `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`,
+//! `stretches` and the whole `config` that reproduces it, plus `resolve` and
+//! `episode_conflicts` as below). Refuses to overwrite the input unless `--force`.
+//!
+//! `--resolve` chooses what happens to the losing side of each conflict (the library's
+//! `Strategy`): `relabel` (default) rewrites it to the winning option; `drop-segments`
+//! removes the losing stretches' rows (a stretch in the middle of a trajectory splits it, the
+//! part after the gap getting a new trajectory id); `drop-episodes` removes every episode with
+//! a losing stretch and prints the list as LeRobot's `lerobot-edit-dataset --operation.type
+//! delete_episodes --operation.episode_indices "[...]"` takes it. The changes CSV always lists
+//! the relabel's changes; under a drop, OUT holds the kept rows only.
 //!
 //! # `concord clean --json`
 //!
@@ -17,25 +26,26 @@
 //! | `classes` | integer | option classes found |
 //! | `changed_per_dimension` | array of `[name, count]` | values changed per action column |
 //! | `metric_radius` | number | radius of the opposing-pair metric on normalised states |
-//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `overcorrected`, `success` |
+//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `diverging_left`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `diverging_left`, `overcorrected`, `invented`, `stalled`, `invented_rows`, `stalled_rows`, `scales` (`near`, `tolerance`, `still_below`), `success` (the library's `correction_outcome`, or `dropping_outcome` under a drop) |
+//! | `resolve` | object | `strategy`, `rows_kept`, `dropped_rows`, `dropped_episodes` (trajectory ids), `lerobot_episode_indices` (e.g. `"[3, 8]"`), `splits` (`trajectory`, `new_trajectory`, `first_step`) |
+//! | `episode_conflicts` | array | per pair of conflicting episodes of the input: `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions` (the library's `episode_conflicts`) |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
+use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind, Selection};
+use concord_data::Dataset;
 use concord_data::io::{ensure_not_input, write_with};
-use concord_data::{Dataset, progress::Progress};
 use concord_options::{
-    CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Replacement, Resolution, Threshold, correction_outcome, mean_step_length,
-    option_classes,
+    CorrectionReport, EpisodeConflict, OptionsError, Outcome, PairRule, Split, Strategy,
+    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
+    mean_step_length, resolve,
 };
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::uncertainty::training;
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -58,6 +68,17 @@ pub enum ReplacementArg {
     Split,
     /// One label for the whole class (the thesis' rule).
     Single,
+}
+
+/// What happens to the losing side of a conflict, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolveArg {
+    /// Rewrite it to the winning option.
+    Relabel,
+    /// Remove its stretches' rows (trajectories truncated or split).
+    DropSegments,
+    /// Remove its whole episodes.
+    DropEpisodes,
 }
 
 /// The resolution algorithm, by command-line name.
@@ -100,7 +121,7 @@ pub struct CleanArgs {
     #[arg(long, default_value = "auto")]
     threshold: String,
     /// DBSCAN radius multiplier: eps = mean nearest-neighbour distance * mf.
-    #[arg(long, default_value_t = OptionClassConfig::default().mf)]
+    #[arg(long, default_value_t = CleanParams::default().mf)]
     mf: f64,
     /// How each class's label is chosen.
     #[arg(long, value_enum, default_value = "kde")]
@@ -109,6 +130,9 @@ pub struct CleanArgs {
     /// actions: a split class's cut is a band where the rounded action is 0.
     #[arg(long, value_enum, default_value = "split")]
     replacement: ReplacementArg,
+    /// What happens to the losing side of each conflict.
+    #[arg(long, value_enum, default_value = "relabel")]
+    resolve: ResolveArg,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -147,12 +171,24 @@ struct Summary<'a> {
     metric_radius: f64,
     before_after: &'a Outcome,
     passes: Vec<f64>,
+    resolve: ResolveSummary<'a>,
+    episode_conflicts: &'a [EpisodeConflict],
+}
+
+#[derive(Serialize)]
+struct ResolveSummary<'a> {
+    strategy: Strategy,
+    rows_kept: usize,
+    dropped_rows: usize,
+    dropped_episodes: &'a [u32],
+    lerobot_episode_indices: String,
+    splits: &'a [Split],
 }
 
 /// Runs the command.
 pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let config = config(args)?;
+    let cleaner = cleaner(args)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
     for out in [&args.output, &changes_path, &report_path] {
@@ -160,21 +196,36 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
     }
     let rule = metric_rule(args, &data)?;
     let bar = progress::for_terminal(quiet);
-    let (cleaned, passes) = if args.iterative {
-        iterate(&data, config, bar.as_ref())?
+    let cleaned = if args.iterative {
+        cleaner.clean_iteratively(&data, bar.as_ref())?
     } else {
-        (
-            option_classes(&data, &config, bar.as_ref()).map_err(options_error)?,
-            Vec::new(),
-        )
+        cleaner.clean_reporting(&data, bar.as_ref())?
     };
-    let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
+    let strategy = match args.resolve {
+        ResolveArg::Relabel => Strategy::Relabel,
+        ResolveArg::DropSegments => Strategy::DropSegments,
+        ResolveArg::DropEpisodes => Strategy::DropEpisodes,
+    };
+    let resolved = resolve(&data, &cleaned, strategy).map_err(options_error)?;
+    let outcome = match strategy {
+        Strategy::Relabel => correction_outcome(&data, &cleaned.data, &rule),
+        _ => dropping_outcome(&data, &resolved.dropped_rows, &rule),
+    }
+    .map_err(options_error)?;
+    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
+    let resolve_summary = ResolveSummary {
+        strategy,
+        rows_kept: resolved.data.len(),
+        dropped_rows: resolved.dropped_rows.len(),
+        dropped_episodes: &resolved.dropped_episodes,
+        lerobot_episode_indices: lerobot_episode_indices(&resolved.dropped_episodes),
+        splits: &resolved.splits,
+    };
+    let report_json = report_with(&cleaned.report_view(), &resolve_summary, &episodes)?;
 
-    concord_data::io::write(&args.output, &cleaned.data)?;
-    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
-    write_with(&report_path, |out| {
-        out.write_all(cleaned.report.to_json().as_bytes())
-    })?;
+    concord_data::io::write(&args.output, &resolved.data)?;
+    write_with(&changes_path, |out| cleaned.write_changes_csv(out))?;
+    write_with(&report_path, |out| out.write_all(report_json.as_bytes()))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -186,108 +237,49 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         changed_per_dimension: changed_per_dimension(&data, &cleaned.report),
         metric_radius: rule.radius,
         before_after: &outcome,
-        passes,
+        passes: cleaned.passes.iter().map(|d| d.as_secs_f64()).collect(),
+        resolve: resolve_summary,
+        episode_conflicts: &episodes,
     };
     print_report(args.json, &summary, print_text)
 }
 
-fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
-    let training = training(args.epochs, args.seed);
+fn cleaner(args: &CleanArgs) -> Result<Cleaner, CliError> {
     let threshold = match args.threshold.as_str() {
-        "auto" => Threshold::Auto,
-        t => Threshold::Fixed(t.parse().map_err(|_| {
+        "auto" => None,
+        t => Some(t.parse().map_err(|_| {
             CliError::Usage(format!(
                 "--threshold {t}: expected a number in [0, 1] or 'auto'"
             ))
         })?),
     };
-    let config = OptionClassConfig {
+    let params = CleanParams {
         resolution: match args.resolution {
-            ResolutionArg::Joint => Resolution::default(),
-            ResolutionArg::Thesis => Resolution::Thesis,
+            ResolutionArg::Joint => ResolutionKind::Joint,
+            ResolutionArg::Thesis => ResolutionKind::Thesis,
         },
         detector: match args.detector {
-            DetectorArg::Ue => Detector::SplitNet(training),
-            DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
-            DetectorArg::Consensus => Detector::Consensus { training, seeds: 5 },
-            DetectorArg::Classifier => Detector::Classifier(training),
+            DetectorArg::Ue => DetectorKind::Ue,
+            DetectorArg::Cva => DetectorKind::Cva,
+            DetectorArg::Consensus => DetectorKind::Consensus,
+            DetectorArg::Classifier => DetectorKind::Classifier,
         },
         threshold,
         mf: args.mf,
-        selector: match args.select {
-            SelectArg::Greedy => LabelSelector::Greedy,
-            SelectArg::Proportional => LabelSelector::Proportional,
-            SelectArg::Kde => LabelSelector::default(),
+        select: match args.select {
+            SelectArg::Greedy => Selection::Greedy,
+            SelectArg::Proportional => Selection::Proportional,
+            SelectArg::Kde => Selection::Kde,
         },
         replacement: match args.replacement {
-            ReplacementArg::Split => Replacement::Split,
-            ReplacementArg::Single => Replacement::Single,
+            ReplacementArg::Split => ReplacementKind::Split,
+            ReplacementArg::Single => ReplacementKind::Single,
         },
         seed: args.seed,
-        ..OptionClassConfig::default()
+        epochs: args.epochs,
+        ..CleanParams::default()
     };
-    config.validate().map_err(options_error)?;
-    Ok(config)
-}
-
-fn iterate(
-    data: &Dataset,
-    config: OptionClassConfig,
-    bar: &dyn Progress,
-) -> Result<(concord_options::Cleaned, Vec<f64>), CliError> {
-    let mut cleaner = IterativeCleaner::new(config).map_err(options_error)?;
-    let mut times = Vec::new();
-    let mut last = None;
-    for trajectory in data.split_by_trajectory() {
-        let pass = cleaner
-            .add_trajectory(&trajectory, bar)
-            .map_err(options_error)?;
-        times.push(pass.elapsed.as_secs_f64());
-        last = Some(pass.cleaned);
-    }
-    // A dataset has at least one row, so at least one trajectory.
-    let last = last.expect("at least one trajectory");
-    // The aggregate is in trajectory order; map its rows back to the file's order. Original
-    // row numbers are unique in a dataset read from a file.
-    let position: HashMap<usize, usize> = data
-        .original_row()
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| (r, i))
-        .collect();
-    let moved: Vec<usize> = last
-        .data
-        .original_row()
-        .iter()
-        .map(|r| position[r])
-        .collect();
-    let mut actions = data.actions().clone();
-    for (i, &to) in moved.iter().enumerate() {
-        actions
-            .row_mut(to)
-            .copy_from_slice(last.data.actions().row(i));
-    }
-    let mut report = last.report;
-    for change in &mut report.changes {
-        change.row = position[&change.original_row];
-    }
-    for class in &mut report.classes {
-        class.rows = class.original_rows.iter().map(|r| position[r]).collect();
-    }
-    Ok((
-        concord_options::Cleaned {
-            data: data.with_actions(actions)?,
-            report,
-            scores: last.scores.reordered(&moved).map_err(options_error)?,
-            selected: last
-                .selected
-                .iter()
-                .map(|s| s.reordered(&moved))
-                .collect::<Result<_, _>>()
-                .map_err(options_error)?,
-        },
-        times,
-    ))
+    Ok(params.check().map_err(concord::Error::from)?)
 }
 
 fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
@@ -316,12 +308,36 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
             )));
         }
         Some(r) => r,
-        None => {
-            let step = mean_step_length(data).map_err(options_error)?;
-            if step > 0.0 { 1.5 * step } else { 0.05 }
-        }
+        None => default_radius(data)?,
     };
     Ok(PairRule::new(radius, velocity))
+}
+
+/// The metric's default radius: 1.5 x the data's mean step length (0.05 without steps).
+pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
+    let step = mean_step_length(data).map_err(options_error)?;
+    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
+}
+
+/// The library's report JSON with the strategy's result and the episode table added.
+fn report_with(
+    report: &concord::schema::Report,
+    resolve: &ResolveSummary<'_>,
+    episodes: &[EpisodeConflict],
+) -> Result<String, CliError> {
+    let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
+    let mut value = serde_json::to_value(report).map_err(failed)?;
+    if let Some(object) = value.as_object_mut() {
+        object.insert(
+            "resolve".into(),
+            serde_json::to_value(resolve).map_err(failed)?,
+        );
+        object.insert(
+            "episode_conflicts".into(),
+            serde_json::to_value(episodes).map_err(failed)?,
+        );
+    }
+    serde_json::to_string_pretty(&value).map_err(failed)
 }
 
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
@@ -364,6 +380,19 @@ fn print_text(s: &Summary<'_>) {
             d.name, d.pairs_before, d.remaining, d.conflict_set, d.overcorrected
         );
     }
+    let o = s.before_after;
+    println!(
+        "rewritten rows: {} invented (no demonstrator did that near the state), {} stalled; {}",
+        o.invented,
+        o.stalled,
+        if o.success {
+            "resolved"
+        } else {
+            "NOT resolved"
+        }
+    );
+    print_resolve(&s.resolve);
+    print_episode_conflicts(s.episode_conflicts);
     if !s.passes.is_empty() {
         let total: f64 = s.passes.iter().sum();
         println!(
@@ -374,4 +403,51 @@ fn print_text(s: &Summary<'_>) {
         );
     }
     println!("wrote {}, {}, {}", s.output, s.changes_csv, s.report_json);
+}
+
+fn print_resolve(r: &ResolveSummary<'_>) {
+    match r.strategy {
+        Strategy::Relabel => {}
+        Strategy::DropSegments => println!(
+            "drop-segments: {} rows dropped, {} kept, {} trajectories split",
+            r.dropped_rows,
+            r.rows_kept,
+            r.splits.len()
+        ),
+        Strategy::DropEpisodes => {
+            println!(
+                "drop-episodes: {} episodes ({} rows) dropped, {} rows kept; in LeRobot:",
+                r.dropped_episodes.len(),
+                r.dropped_rows,
+                r.rows_kept
+            );
+            println!(
+                "  lerobot-edit-dataset --repo-id REPO_ID --operation.type delete_episodes --operation.episode_indices \"{}\"",
+                r.lerobot_episode_indices
+            );
+        }
+    }
+}
+
+/// The most conflicting pairs of episodes (all of them are in the JSON).
+pub(crate) fn print_episode_conflicts(table: &[EpisodeConflict]) {
+    const SHOWN: usize = 10;
+    if table.is_empty() {
+        println!("no two episodes conflict");
+        return;
+    }
+    println!("episodes in conflict (opposing pairs; share of the two episodes' rows):");
+    for c in table.iter().take(SHOWN) {
+        println!(
+            "  {:>6} vs {:<6} {:>6} pairs  {:>5.1}%  {}",
+            c.episode,
+            c.other,
+            c.pairs,
+            100.0 * c.share,
+            c.dimensions.join(",")
+        );
+    }
+    if table.len() > SHOWN {
+        println!("  ... and {} more pairs of episodes", table.len() - SHOWN);
+    }
 }

@@ -13,13 +13,13 @@ use concord_envs::{
     EnvSpec, Expert, behavioural_cloning, conflict_rule, generate_dataset,
 };
 use concord_options::{
-    Cleaned, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule, Training,
-    correction_outcome, opposing_pairs, option_classes,
+    Cleaned, CorrectionReport, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule,
+    Resolution, Training, correction_outcome, opposing_pairs, option_classes,
 };
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
 
-use super::Check;
+use super::{Check, Configuration};
 
 /// Seed of the Option Class detector and of every cloned policy in these figures.
 pub const SEED: u64 = 1;
@@ -39,11 +39,13 @@ pub fn training(quick: bool) -> Training {
     }
 }
 
-/// The default Option Class configuration with `detector` and [`SEED`].
+/// The default Option Class configuration with `detector` and [`SEED`], on the thesis' rule
+/// (the figures show its detectors, classes and labels; the joint default reads none of them).
 pub fn config(detector: Detector) -> OptionClassConfig {
     OptionClassConfig {
         detector,
         seed: SEED,
+        resolution: Resolution::Thesis,
         ..OptionClassConfig::default()
     }
 }
@@ -51,6 +53,22 @@ pub fn config(detector: Detector) -> OptionClassConfig {
 /// The default configuration with the split network on `training(quick)`.
 pub fn split_config(quick: bool) -> OptionClassConfig {
     config(Detector::SplitNet(training(quick)))
+}
+
+/// `configuration`'s settings with `detector` and [`SEED`].
+pub fn configured(configuration: Configuration, detector: Detector) -> OptionClassConfig {
+    match configuration {
+        Configuration::Thesis => OptionClassConfig {
+            detector,
+            ..OptionClassConfig::thesis(SEED)
+        },
+        Configuration::Default => config(detector),
+    }
+}
+
+/// `configuration`'s settings with the split network on `training(quick)`.
+pub fn split_configured(configuration: Configuration, quick: bool) -> OptionClassConfig {
+    configured(configuration, Detector::SplitNet(training(quick)))
 }
 
 /// A value computed once per process (and per `--quick` flag): figures that show the same
@@ -112,10 +130,14 @@ impl SingleRun {
     }
 }
 
-/// The normalised detector scores of channel `k` of a pass (action dimension `k` with
-/// independent dimensions), per row.
+/// The normalised detector scores of action dimension `k` of a pass, per row: channel `k`
+/// with independent dimensions, the one joint channel otherwise (the joint resolution and
+/// co-dependent actions score all dimensions together).
 pub fn normalised_scores(cleaned: &Cleaned, k: usize) -> Vec<f64> {
-    cleaned.scores.normalised.column(k).collect()
+    let scores = &cleaned.scores.normalised;
+    scores
+        .column(k.min(scores.cols().saturating_sub(1)))
+        .collect()
 }
 
 /// The rows of `data` in an opposing pair of dimension `k` (the conflict set `O`).
@@ -143,6 +165,16 @@ pub fn contrast(scores: &[f64], inside: &BTreeSet<usize>) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// Rows the pass selected (threshold and hysteresis) in the channel that holds action
+/// `name`: 0 when no channel does (the joint resolution selects by its own rule).
+pub fn selected_rows(report: &CorrectionReport, name: &str) -> usize {
+    report
+        .channels
+        .iter()
+        .find(|c| c.dimensions.iter().any(|d| d == name))
+        .map_or(0, |c| c.clustered_rows())
 }
 
 /// Rows whose value of dimension `k` differs between two datasets with the same rows.
@@ -341,11 +373,15 @@ pub fn outcome_json(o: &Outcome) -> Value {
         "conflict_set": o.conflict_set,
         "remaining": o.remaining,
         "overcorrected": o.overcorrected,
+        "invented": o.invented,
+        "stalled": o.stalled,
+        "diverging_left": o.diverging_left,
         "dimensions": o.dimensions.iter().map(|d| json!({
             "name": d.name,
             "pairs_before": d.pairs_before,
             "conflict_set": d.conflict_set,
             "remaining": d.remaining,
+            "diverging_left": d.diverging_left,
             "changed": d.changed,
             "overcorrected": d.overcorrected,
         })).collect::<Vec<_>>(),
@@ -361,6 +397,9 @@ pub struct Operation {
     pub dirty: BcPolicy,
     /// Cloned from the corrected demonstrations.
     pub clean: BcPolicy,
+    /// The world's obstacle and goal, drawn over every state panel (none for a world
+    /// without one).
+    pub outline: Vec<Layer>,
 }
 
 impl Operation {
@@ -369,7 +408,18 @@ impl Operation {
         let run = SingleRun::new(spec, data, config)?;
         let dirty = clone_policy(&run.data)?;
         let clean = clone_policy(&run.cleaned.data)?;
-        Ok(Self { run, dirty, clean })
+        Ok(Self {
+            run,
+            dirty,
+            clean,
+            outline: Vec::new(),
+        })
+    }
+
+    /// The same operation with `outline` drawn over its state panels.
+    pub fn outlined(mut self, outline: Vec<Layer>) -> Self {
+        self.outline = outline;
+        self
     }
 
     /// Another pass over the same demonstrations with `config`. The dirty policy is this
@@ -381,6 +431,7 @@ impl Operation {
             run,
             dirty: self.dirty.clone(),
             clean,
+            outline: self.outline.clone(),
         })
     }
 
@@ -389,7 +440,16 @@ impl Operation {
     pub fn panels(&self, k: usize, score_label: &str) -> Result<Vec<Panel>, String> {
         let run = &self.run;
         let name = &run.data.action_names()[k];
-        Ok(vec![
+        let mut corrected = action_panel(
+            &format!("(e) corrected demonstrations, {name}"),
+            &run.cleaned.data,
+            k,
+        );
+        corrected.layers.push(changed_layer(
+            &run.data,
+            &changed_rows(&run.data, &run.cleaned.data, k),
+        ));
+        let mut panels = vec![
             action_panel(&format!("(a) demonstrations, {name}"), &run.data, k),
             prediction_panel(
                 &format!("(b) policy cloned from (a), {name}"),
@@ -410,11 +470,7 @@ impl Operation {
                 &run.data,
                 run.classes(k),
             ),
-            action_panel(
-                &format!("(e) corrected demonstrations, {name}"),
-                &run.cleaned.data,
-                k,
-            ),
+            corrected,
             prediction_panel(
                 &format!("(f) policy cloned from (e), {name}"),
                 &run.data,
@@ -422,8 +478,85 @@ impl Operation {
                 k,
                 GRID,
             )?,
-        ])
+        ];
+        draw_over(&mut panels, &self.outline);
+        Ok(panels)
     }
+}
+
+/// The rows of `data` listed in `rows` as small black points over an after-panel: what the
+/// correction changed.
+pub fn changed_layer(data: &Dataset, rows: &[usize]) -> Layer {
+    let (x, y): (Vec<f64>, Vec<f64>) = rows
+        .iter()
+        .map(|&i| (data.states().get(i, 0), data.states().get(i, 1)))
+        .unzip();
+    points(
+        &format!("changed rows ({})", rows.len()),
+        &x,
+        &y,
+        Colour::Black,
+    )
+}
+
+/// Draws `outline` (a world's obstacle and goal) over every panel of `panels`.
+pub fn draw_over(panels: &mut [Panel], outline: &[Layer]) {
+    for panel in panels {
+        panel.layers.extend(outline.iter().cloned());
+    }
+}
+
+/// An axis-aligned rectangle's outline.
+fn rectangle(label: &str, (x0, y0): (f64, f64), (x1, y1): (f64, f64), colour: Colour) -> Layer {
+    let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)];
+    Layer::Segments {
+        label: label.to_owned(),
+        from: corners.to_vec(),
+        to: corners.iter().cycle().skip(1).take(4).copied().collect(),
+        colour,
+    }
+}
+
+/// Obstacle2D's obstacle (black square) and goal line (green, along the top).
+pub fn obstacle_outline(env: &concord_envs::Obstacle2D) -> Vec<Layer> {
+    let c = env.config();
+    let ([cx, cy], h) = (c.obstacle_centre, c.obstacle_half_width);
+    vec![
+        rectangle(
+            "obstacle",
+            (cx - h, cy - h),
+            (cx + h, cy + h),
+            Colour::Black,
+        ),
+        Layer::Segments {
+            label: "goal (y >= goal)".into(),
+            from: vec![(0.0, c.goal_y)],
+            to: vec![(c.arena_size, c.goal_y)],
+            colour: Colour::Green,
+        },
+    ]
+}
+
+/// Reach3D's box (black) and goal sphere (green) projected on the `(x, y)` plane.
+pub fn reach_outline(env: &concord_envs::Reach3D) -> Vec<Layer> {
+    let c = env.config();
+    let ([bx, by, _], [hx, hy, _]) = (c.box_centre, c.box_half_extent);
+    let ([gx, gy, _], r) = (c.goal_centre, c.goal_radius);
+    let circle: Vec<(f64, f64)> = (0..=32)
+        .map(|i| {
+            let a = std::f64::consts::TAU * f64::from(i) / 32.0;
+            (round(gx + r * a.cos()), round(gy + r * a.sin()))
+        })
+        .collect();
+    vec![
+        rectangle("box", (bx - hx, by - hy), (bx + hx, by + hy), Colour::Black),
+        Layer::Segments {
+            label: "goal".into(),
+            from: circle[..32].to_vec(),
+            to: circle[1..].to_vec(),
+            colour: Colour::Green,
+        },
+    ]
 }
 
 /// Grid points per side of a policy panel.
@@ -449,6 +582,17 @@ where
     generate_dataset(env, &mixed, BENCHMARK_TRAJECTORIES, 1).map_err(|e| e.to_string())
 }
 
+/// The claim that no rewritten row is one a policy must not learn (the judge of
+/// `correction_outcome`): no invented action, stalled rows at most 2% of the conflict set.
+pub fn honest_check(claim: impl Into<String>, o: &Outcome) -> Check {
+    Check::new(
+        claim,
+        json!({ "invented": o.invented, "stalled": o.stalled, "conflict_set": o.conflict_set }),
+        "invented = 0, stalled <= 2% of |O|",
+        o.invented == 0 && o.stalled as f64 <= 0.02 * o.conflict_set as f64,
+    )
+}
+
 /// The claim that the correction resolved every conflict of one dimension: counted pairs
 /// before the correction, none after.
 pub fn resolved_check(claim: impl Into<String>, dim: &DimensionOutcome) -> Check {
@@ -461,15 +605,47 @@ pub fn resolved_check(claim: impl Into<String>, dim: &DimensionOutcome) -> Check
 }
 
 static OBSTACLE_UE: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
+static OBSTACLE_UE_THESIS: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
 
-/// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1.
-pub fn obstacle_ue(quick: bool) -> Result<Arc<Operation>, String> {
-    cached(&OBSTACLE_UE, quick, || {
-        let env = obstacle()?;
-        Operation::new(
-            env.spec(),
-            benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
-            split_config(quick),
-        )
-    })
+/// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1 with
+/// `configuration`.
+pub fn obstacle_ue(quick: bool, configuration: Configuration) -> Result<Arc<Operation>, String> {
+    match configuration {
+        Configuration::Default => cached(&OBSTACLE_UE, quick, || {
+            let env = obstacle()?;
+            Ok(Operation::new(
+                env.spec(),
+                benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
+                split_config(quick),
+            )?
+            .outlined(obstacle_outline(&env)))
+        }),
+        Configuration::Thesis => cached(&OBSTACLE_UE_THESIS, quick, || {
+            let default = obstacle_ue(quick, Configuration::Default)?;
+            default.with_config(
+                obstacle()?.spec(),
+                split_configured(Configuration::Thesis, quick),
+            )
+        }),
+    }
+}
+
+/// The panels of both configurations' operations on dimension `k`: the data and the dirty
+/// policy once ((a), (b), shared), then (c)-(f) of the thesis configuration and of the
+/// default, each title naming its configuration.
+pub fn both_panels(
+    thesis: &Operation,
+    default: &Operation,
+    k: usize,
+    score_label: &str,
+) -> Result<Vec<Panel>, String> {
+    let mut panels = thesis.panels(k, score_label)?;
+    for p in &mut panels[2..] {
+        p.title = format!("thesis: {}", p.title);
+    }
+    for mut p in default.panels(k, score_label)?.into_iter().skip(2) {
+        p.title = format!("default: {}", p.title);
+        panels.push(p);
+    }
+    Ok(panels)
 }
