@@ -405,57 +405,15 @@ impl Verdict {
     }
 }
 
-/// The success rule of issue 13: `correction_outcome`'s pairs and overcorrection, with
-/// invented and stalled rows as the issue defines them (tolerance per dimension: the larger
-/// of a quarter of its standard deviation and its median change between consecutive steps;
-/// near: the larger of the pair radius and three mean step lengths; stalled: a moving row,
-/// over the velocity dimensions, rewritten below a quarter of the median movement).
+/// The success rule of issue 13, as `correction_outcome` judges it: no counted pair left, no
+/// invented row, stalled rows at most 2% and changes outside the conflict set at most 25% of
+/// it.
 fn judge(
     original: &Dataset,
     cleaned: &Dataset,
     rule: &PairRule,
 ) -> Result<Verdict, Box<dyn std::error::Error>> {
     let outcome = correction_outcome(original, cleaned, rule)?;
-    let states = concord_data::Normaliser::fit(original.states())?.apply(original.states())?;
-    let tree = concord_cluster::KdTree::new(&states)?;
-    let (a, b) = (original.actions(), cleaned.actions());
-    let mut steps = Vec::new();
-    for (_, mut rows) in original.trajectory_rows() {
-        rows.sort_by_key(|&r| original.step()[r]);
-        steps.extend(rows.windows(2).map(|w| (w[0], w[1])));
-    }
-    let summary = original.summary();
-    let tolerance: Vec<f64> = (0..a.cols())
-        .map(|k| {
-            let changes = steps
-                .iter()
-                .map(|&(p, q)| (a.get(p, k) - a.get(q, k)).abs())
-                .collect();
-            (0.25 * summary[original.state_dim() + k].std).max(median(changes))
-        })
-        .collect();
-    let near = rule.radius.max(3.0 * mean_step_length(original)?);
-    let movement = |row: &[f64]| -> f64 {
-        let dims: Vec<usize> = (0..row.len())
-            .filter(|&k| rule.velocity[k].is_some())
-            .collect();
-        let dims = if dims.is_empty() {
-            (0..row.len()).collect()
-        } else {
-            dims
-        };
-        dims.iter().map(|&k| row[k] * row[k]).sum::<f64>().sqrt()
-    };
-    let still = 0.25 * median((0..a.rows()).map(|r| movement(a.row(r))).collect());
-    let (mut invented, mut stalled) = (0, 0);
-    for r in (0..a.rows()).filter(|&r| a.row(r) != b.row(r)) {
-        let demonstrated = tree.within(states.row(r), near)?.iter().any(|nb| {
-            (0..a.cols()).all(|k| (b.get(r, k) - a.get(nb.row, k)).abs() <= tolerance[k])
-        });
-        invented += usize::from(!demonstrated);
-        stalled += usize::from(movement(a.row(r)) >= still && movement(b.row(r)) < still);
-    }
-    let o = outcome.conflict_set as f64;
     Ok(Verdict {
         per_dimension: outcome
             .dimensions
@@ -465,26 +423,10 @@ fn judge(
         conflict_set: outcome.conflict_set,
         remaining: outcome.remaining,
         overcorrected: outcome.overcorrected,
-        invented,
-        stalled,
-        success: outcome.remaining == 0
-            && invented == 0
-            && stalled as f64 <= 0.02 * o
-            && outcome.overcorrected as f64 <= 0.25 * o,
+        invented: outcome.invented,
+        stalled: outcome.stalled,
+        success: outcome.success,
     })
-}
-
-fn median(mut values: Vec<f64>) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    values.sort_by(f64::total_cmp);
-    let m = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[m]
-    } else {
-        0.5 * (values[m - 1] + values[m])
-    }
 }
 
 /// Raw against cleaned clones on the Obstacle2D sets of 20 demonstrations.

@@ -49,9 +49,12 @@ fn the_default_configuration_resolves_nine_of_ten_datasets() {
     assert!(ok >= 9, "{ok}/10:\n{}", log.join("\n"));
 }
 
+/// The thesis rule with the CVA detector still leaves no converging pair on most sets, but
+/// the honest judge fails it: it writes joint actions nobody demonstrated near the row (on
+/// 7 of these 10 sets when measured, 16 Dec 2026), which the default never does.
 #[test]
-fn the_cva_detector_works_too() {
-    let (ok, log) = successes(|seed| OptionClassConfig {
+fn the_thesis_cva_rule_resolves_pairs_but_invents_rows_the_default_does_not() {
+    let thesis = |seed| OptionClassConfig {
         resolution: Resolution::Thesis,
         detector: Detector::CvaMax { sigma: 0.05 },
         mf: 4.0,
@@ -62,8 +65,28 @@ fn the_cva_detector_works_too() {
         },
         seed,
         ..OptionClassConfig::default()
-    });
-    assert!(ok >= 8, "{ok}/10:\n{}", log.join("\n"));
+    };
+    let (mut pairs_resolved, mut thesis_invents, mut default_invents) = (0, 0, 0);
+    for seed in 0..10 {
+        let data = common::obstacle_demos(20, seed, None);
+        let judged = |config: &OptionClassConfig| {
+            let cleaned = option_classes(&data, config, &Silent).unwrap();
+            correction_outcome(&data, &cleaned.data, &rule(&data)).unwrap()
+        };
+        let old = judged(&thesis(seed));
+        pairs_resolved += usize::from(old.remaining == 0);
+        thesis_invents += usize::from(old.invented > 0);
+        default_invents += judged(&OptionClassConfig::default()).invented;
+    }
+    assert!(
+        pairs_resolved >= 8,
+        "{pairs_resolved}/10 without pairs left"
+    );
+    assert!(
+        thesis_invents > 0,
+        "the thesis rule invented no row on any set"
+    );
+    assert_eq!(default_invents, 0);
 }
 
 #[test]
