@@ -37,6 +37,10 @@ enum Command {
         /// Smaller sizes, for a smoke run.
         #[arg(long)]
         quick: bool,
+        /// Only this case of a benchmark with named cases (repeatable; `pipeline`: 1k, 30k,
+        /// 300k, 300k-38x24, 3M, iterative).
+        #[arg(long = "case", value_name = "CASE")]
+        cases: Vec<String>,
         /// List the benchmarks and exit.
         #[arg(long)]
         list: bool,
@@ -63,8 +67,9 @@ fn main() -> ExitCode {
             names,
             out,
             quick,
+            cases,
             list,
-        } => bench::run(&names, &out, quick, list),
+        } => bench::run(&names, &out, bench::Options { quick, cases }, list),
         Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
     };
     match result {

@@ -80,7 +80,7 @@ pub struct AuditArgs {
     #[arg(long, value_name = "K", default_value_t = 5)]
     top: usize,
     /// Epochs of the split network (per stage), for the uncertainty and the option classes;
-    /// default: 500 and at least 4000 steps.
+    /// default: 500, at least 4,000 and at most 20,000 steps; given, exactly that many epochs.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: Option<u32>,
     /// Seed of every random draw; the same seed gives the same report.

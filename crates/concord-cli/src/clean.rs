@@ -99,7 +99,7 @@ pub struct CleanArgs {
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Epochs of the detector network (per stage); default: 500 and at least 4000 steps.
+    /// Epochs of the detector network (per stage); default: 500, at least 4,000 and at most 20,000 steps; given, exactly that many epochs.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: Option<u32>,
     /// Feed the trajectories one at a time, re-running on the aggregate after each (as the

@@ -9,7 +9,8 @@
 //! is high where demonstrations contradict each other. `anchored`, `dropout` and `ensemble`
 //! measure epistemic uncertainty (high away from the data), which does not see conflicts.
 //! `--epochs E` trains exactly `E` epochs (per stage for `split`); without it the library
-//! default runs 500 epochs and at least 4000 optimiser steps, so that small files converge.
+//! default runs 500 epochs, at least 4,000 and at most 20,000 optimiser steps (per stage),
+//! so that small files converge and large ones cost what 2,560 rows cost.
 //! The text output lists, per action dimension, variance statistics and the `K` rows with
 //! the highest variance (their original row, trajectory and step).
 //!
@@ -47,7 +48,7 @@ pub struct UncertaintyArgs {
     /// (epistemic).
     #[arg(long, value_parser = parse_method)]
     method: Method,
-    /// Training epochs (per stage for split); default: 500 and at least 4000 steps.
+    /// Training epochs (per stage for split); default: 500, at least 4,000 and at most 20,000 steps; given, exactly that many epochs.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: Option<u32>,
     /// Seed of every random draw; the same seed gives the same output.
@@ -132,6 +133,7 @@ pub(crate) fn training(epochs: Option<u32>, seed: u64) -> Training {
     if let Some(e) = epochs {
         training.epochs = e as usize;
         training.min_steps = 0;
+        training.max_steps = usize::MAX;
     }
     training
 }

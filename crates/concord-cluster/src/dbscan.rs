@@ -4,7 +4,7 @@ use concord_data::Matrix;
 use rayon::prelude::*;
 
 use crate::ClusterError;
-use crate::kdtree::{KdTree, squared_distance, squared_radius};
+use crate::kdtree::{KdTree, squared_radius, within};
 
 /// Core points processed per batch of the linking pass: their neighbour lists are gathered
 /// in parallel, then merged serially, which bounds the memory held at once.
@@ -314,10 +314,10 @@ impl<'a> CoreIndex<'a> {
         r2: f64,
         visit: &mut impl FnMut(usize),
     ) {
-        if self.rep[id] == NONE || tree.box_distance2(id, q) > r2 {
+        if self.rep[id] == NONE || tree.box_beyond(id, q, r2) {
             return;
         }
-        if self.clique[id] && tree.far_distance2(id, q) <= r2 {
+        if self.clique[id] && tree.far_within(id, q, r2) {
             visit(self.rep[id]);
             return;
         }
@@ -329,7 +329,7 @@ impl<'a> CoreIndex<'a> {
             }
             None => {
                 for pos in node.start..node.end {
-                    if self.core[pos] && squared_distance(q, tree.point(pos)) <= r2 {
+                    if self.core[pos] && within(q, tree.point(pos), r2) {
                         visit(pos);
                     }
                 }

@@ -43,6 +43,17 @@ pub enum ClusterError {
     /// DBSCAN `min_pts` is zero.
     #[error("min_pts must be at least 1 (the point itself counts), got 0")]
     InvalidMinPts,
+    /// A partition's `max_core_rows` is zero.
+    #[error("max_core_rows must be at least 1, got 0")]
+    InvalidPartSize,
+    /// The group keys of a partition do not match the rows.
+    #[error("{rows} state rows but {groups} group keys")]
+    GroupCount {
+        /// Number of state rows.
+        rows: usize,
+        /// Number of group keys given.
+        groups: usize,
+    },
     /// The mean nearest-neighbour distance needs at least two rows.
     #[error("mean nearest-neighbour distance needs at least 2 rows, got {rows}")]
     TooFewRows {

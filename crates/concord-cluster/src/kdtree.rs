@@ -215,15 +215,42 @@ impl KdTree {
         sum
     }
 
-    /// Squared distance from `q` to the farthest corner of node `id`'s box: an upper bound
-    /// of the squared distance to every point in it.
-    pub(crate) fn far_distance2(&self, id: usize, q: &[f64]) -> f64 {
+    /// Whether node `id`'s box lies farther than `r2` (squared) from `q`. The same sum as
+    /// [`KdTree::box_distance2`], in the same order, stopped as soon as it exceeds `r2`:
+    /// the terms are non-negative, so the answer is exactly `box_distance2 > r2`, without
+    /// the remaining columns (most of them when states have tens of columns).
+    pub(crate) fn box_beyond(&self, id: usize, q: &[f64], r2: f64) -> bool {
+        let mut sum = 0.0;
+        for ((&x, &lo), &hi) in q.iter().zip(self.lower(id)).zip(self.upper(id)) {
+            let d = if x < lo {
+                lo - x
+            } else if x > hi {
+                x - hi
+            } else {
+                0.0
+            };
+            sum += d * d;
+            if sum > r2 {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Whether every point of node `id`'s box is within `r2` (squared) of `q`: whether the
+    /// squared distance to the box's farthest corner (an upper bound of the squared distance
+    /// to every point in it) is at most `r2`, summed in column order and stopped as soon as
+    /// it exceeds `r2`.
+    pub(crate) fn far_within(&self, id: usize, q: &[f64], r2: f64) -> bool {
         let mut sum = 0.0;
         for ((&x, &lo), &hi) in q.iter().zip(self.lower(id)).zip(self.upper(id)) {
             let d = (x - lo).max(hi - x);
             sum += d * d;
+            if sum > r2 {
+                return false;
+            }
         }
-        sum
+        true
     }
 
     /// Squared diagonal of node `id`'s box: an upper bound of the squared distance between
@@ -257,11 +284,11 @@ impl KdTree {
 
     /// Calls `visit` with the tree position of every point with squared distance <= `r2`.
     fn for_each_within(&self, id: usize, q: &[f64], r2: f64, visit: &mut impl FnMut(usize)) {
-        if self.box_distance2(id, q) > r2 {
+        if self.box_beyond(id, q, r2) {
             return;
         }
         let node = self.nodes[id];
-        if self.far_distance2(id, q) <= r2 {
+        if self.far_within(id, q, r2) {
             (node.start..node.end).for_each(visit);
             return;
         }
@@ -272,7 +299,7 @@ impl KdTree {
             }
             None => {
                 for pos in node.start..node.end {
-                    if squared_distance(q, self.point(pos)) <= r2 {
+                    if within(q, self.point(pos), r2) {
                         visit(pos);
                     }
                 }
@@ -281,11 +308,11 @@ impl KdTree {
     }
 
     fn count_node(&self, id: usize, q: &[f64], r2: f64, limit: usize, count: &mut usize) {
-        if *count >= limit || self.box_distance2(id, q) > r2 {
+        if *count >= limit || self.box_beyond(id, q, r2) {
             return;
         }
         let node = self.nodes[id];
-        if self.far_distance2(id, q) <= r2 {
+        if self.far_within(id, q, r2) {
             *count += node.end - node.start;
             return;
         }
@@ -296,7 +323,7 @@ impl KdTree {
             }
             None => {
                 *count += (node.start..node.end)
-                    .filter(|&pos| squared_distance(q, self.point(pos)) <= r2)
+                    .filter(|&pos| within(q, self.point(pos), r2))
                     .count();
             }
         }
@@ -398,6 +425,20 @@ pub(crate) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
         let d = x - y;
         sum + d * d
     })
+}
+
+/// Whether `squared_distance(a, b) <= r2`, stopping once the partial sum (the same terms in
+/// the same order, all non-negative) exceeds `r2`: the same answer, fewer columns read.
+pub(crate) fn within(a: &[f64], b: &[f64], r2: f64) -> bool {
+    let mut sum = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        let d = x - y;
+        sum += d * d;
+        if sum > r2 {
+            return false;
+        }
+    }
+    true
 }
 
 /// Where a range of tree positions splits, or `None` for a leaf. Shared by the partition

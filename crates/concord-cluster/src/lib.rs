@@ -36,6 +36,9 @@
 //! - [`Kde`] with a [`Kernel`], a [`Bandwidth`] (explicit, Scott, Silverman) and optional
 //!   weights, evaluated at a point or on a [`Grid`];
 //! - [`find_peaks`] → [`Peak`]s (index, height, prominence), filtered by [`PeakOptions`];
+//! - [`partition`] → [`Part`]s: rows cut by group, then by state-space cells with a halo,
+//!   so radius-local work on a part's core rows equals the whole run (for datasets that do
+//!   not fit one machine's memory or time);
 //! - [`ClusterError`], the crate's one error type.
 //!
 //! # Semantics
@@ -107,6 +110,7 @@ mod error;
 mod kde;
 mod kdtree;
 mod nn;
+mod partition;
 mod peaks;
 
 pub use dbscan::{Clustering, Membership, PointKind, dbscan};
@@ -114,4 +118,5 @@ pub use error::ClusterError;
 pub use kde::{Bandwidth, GAUSSIAN_CUTOFF, Grid, Kde, KdeConfig, Kernel};
 pub use kdtree::{KdTree, Neighbour};
 pub use nn::mean_nn_distance;
+pub use partition::{Part, PartitionConfig, partition};
 pub use peaks::{Peak, PeakOptions, find_peaks};

@@ -190,6 +190,42 @@ impl<T: Scalar> Trainer<T> {
         epochs: usize,
         progress: &dyn Progress,
     ) -> Result<FitReport, NnError> {
+        self.fit_budget(net, x, y, epochs, usize::MAX, progress)
+    }
+
+    /// Trains `net` on `(x, y)` for exactly `steps` optimiser steps (fewer with early
+    /// stopping): whole shuffled epochs, the last one cut short, so the work does not grow
+    /// with the number of rows. Advances `progress` by one per epoch, partial ones included
+    /// (see [`Trainer::epochs_for_steps`]). Continues from the current weights and optimiser
+    /// state.
+    pub fn fit_steps(
+        &mut self,
+        net: &mut Network<T>,
+        x: &Table<T>,
+        y: &Table<T>,
+        steps: usize,
+        progress: &dyn Progress,
+    ) -> Result<FitReport, NnError> {
+        let epochs = self.epochs_for_steps(steps, x.rows());
+        self.fit_budget(net, x, y, epochs, steps, progress)
+    }
+
+    /// The epochs, the last possibly partial, that [`Trainer::fit_steps`] runs for `steps`
+    /// steps on `rows` rows (ignoring early stopping's held-out rows, which only shorten
+    /// epochs).
+    pub fn epochs_for_steps(&self, steps: usize, rows: usize) -> usize {
+        steps.div_ceil(rows.div_ceil(self.config.batch_size).max(1))
+    }
+
+    fn fit_budget(
+        &mut self,
+        net: &mut Network<T>,
+        x: &Table<T>,
+        y: &Table<T>,
+        epochs: usize,
+        max_steps: usize,
+        progress: &dyn Progress,
+    ) -> Result<FitReport, NnError> {
         self.check(net, x, y)?;
         let n = x.rows();
         let mut order = std::mem::take(&mut self.order);
@@ -203,7 +239,14 @@ impl<T: Scalar> Trainer<T> {
             _ => 0,
         };
         let (validation, train) = order.split_at_mut(held_out);
-        let result = self.run_epochs(net, (x, y), train, validation, epochs, progress);
+        let result = self.run_epochs(
+            net,
+            (x, y),
+            train,
+            validation,
+            (epochs, max_steps),
+            progress,
+        );
         self.order = order;
         result
     }
@@ -232,7 +275,7 @@ impl<T: Scalar> Trainer<T> {
         (x, y): (&Table<T>, &Table<T>),
         train: &mut [usize],
         validation: &[usize],
-        epochs: usize,
+        (epochs, max_steps): (usize, usize),
         progress: &dyn Progress,
     ) -> Result<FitReport, NnError> {
         let early = self
@@ -252,8 +295,14 @@ impl<T: Scalar> Trainer<T> {
             validation_loss: None,
             stopped_early: false,
         };
+        let mut steps_left = max_steps;
         for epoch in 0..epochs {
-            report.train_loss = self.train_epoch(net, x, y, train)?;
+            if steps_left == 0 {
+                break;
+            }
+            let (loss, steps) = self.train_epoch(net, x, y, train, steps_left)?;
+            steps_left -= steps;
+            report.train_loss = loss;
             report.epochs = epoch + 1;
             progress.advance(1);
             let Some(es) = early else { continue };
@@ -279,18 +328,21 @@ impl<T: Scalar> Trainer<T> {
         Ok(report)
     }
 
+    /// One shuffled pass over `train`, cut after `max_steps` batches: the mean loss over the
+    /// rows it saw (plus the penalty) and the steps it took.
     fn train_epoch(
         &mut self,
         net: &mut Network<T>,
         x: &Table<T>,
         y: &Table<T>,
         train: &mut [usize],
-    ) -> Result<f64, NnError> {
+        max_steps: usize,
+    ) -> Result<(f64, usize), NnError> {
         train.shuffle(&mut self.rng);
         let n_train = train.len();
-        let mut sum = 0.0;
+        let (mut sum, mut seen, mut steps) = (0.0, 0usize, 0usize);
         let mut penalty_value = 0.0;
-        for batch in train.chunks(self.config.batch_size) {
+        for batch in train.chunks(self.config.batch_size).take(max_steps) {
             let rows = batch.len();
             gather(x, batch, &mut self.batch_x);
             gather(y, batch, &mut self.batch_y);
@@ -317,6 +369,8 @@ impl<T: Scalar> Trainer<T> {
                 )));
             }
             sum += loss * rows as f64;
+            seen += rows;
+            steps += 1;
             self.state.update(
                 &self.config.optimiser,
                 net.params_mut(),
@@ -324,7 +378,7 @@ impl<T: Scalar> Trainer<T> {
                 &self.ranges,
             );
         }
-        Ok(sum / n_train as f64 + penalty_value)
+        Ok((sum / seen.max(1) as f64 + penalty_value, steps))
     }
 
     /// Mean loss over `rows` of `(x, y)` without dropout.

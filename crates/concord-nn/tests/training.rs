@@ -542,3 +542,34 @@ fn architecture_errors_name_the_layer() {
     let bad = Architecture::mlp(0, &[4], Activation::Relu, 1);
     assert!(Network::<f32>::new(bad, Init::KaimingUniform, &mut seeded_rng(0, 0)).is_err());
 }
+
+#[test]
+fn a_step_budget_of_whole_epochs_is_those_epochs_and_a_partial_one_stops_mid_epoch() {
+    // 100 rows in batches of 16: 7 steps per epoch.
+    let (x, y) = regression_data(100, 1);
+    let config = TrainConfig {
+        batch_size: 16,
+        ..TrainConfig::default()
+    };
+    let run = |budget: Option<usize>| {
+        let mut net = mlp(3);
+        let mut trainer = Trainer::new(&net, config.clone(), seeded_rng(3, 1)).unwrap();
+        let report = match budget {
+            Some(steps) => trainer.fit_steps(&mut net, &x, &y, steps, &Silent),
+            None => trainer.fit(&mut net, &x, &y, 4, &Silent),
+        }
+        .unwrap();
+        (net, report)
+    };
+    let (by_epochs, epochs_report) = run(None);
+    let (by_steps, steps_report) = run(Some(28));
+    assert_eq!(by_epochs.params(), by_steps.params());
+    assert_eq!(epochs_report, steps_report);
+    // 30 steps: four epochs and two batches of a fifth.
+    let (partial, report) = run(Some(30));
+    assert_eq!((report.epochs, report.total_steps), (5, 30));
+    assert_ne!(partial.params(), by_epochs.params());
+    let trainer = Trainer::new(&mlp(3), config, seeded_rng(3, 1)).unwrap();
+    assert_eq!(trainer.epochs_for_steps(30, 100), 5);
+    assert_eq!(trainer.epochs_for_steps(28, 100), 4);
+}

@@ -138,6 +138,7 @@ impl SoftmaxClassifier {
             y: Table::new(labels.len(), c, one_hot)?,
         };
         let epochs = t.epochs_for(phase, labels.len());
+        let steps = t.steps_for(phase, labels.len());
         progress.start("training classifier", epochs as u64);
         train_stage(
             &mut f.net,
@@ -146,7 +147,7 @@ impl SoftmaxClassifier {
             || t.rng(0, Purpose::Train),
             None,
             &data,
-            epochs,
+            steps,
             progress,
         )?;
         progress.finish();

@@ -121,6 +121,7 @@ impl McDropout {
         // `train` is only called with a fitted state.
         let f = self.fitted.as_mut().expect("fitted before training");
         let epochs = training.epochs_for(phase, data.x.rows());
+        let steps = training.steps_for(phase, data.x.rows());
         progress.start("training dropout network", epochs as u64);
         train_stage(
             &mut f.net,
@@ -129,7 +130,7 @@ impl McDropout {
             || training.rng(0, Purpose::Train),
             None,
             data,
-            epochs,
+            steps,
             progress,
         )?;
         progress.finish();

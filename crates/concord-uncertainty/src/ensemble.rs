@@ -179,6 +179,7 @@ impl Ensemble {
         let fitted = self.fitted.as_mut().expect("fitted before training");
         let updates = fitted.updates;
         let epochs = training.epochs_for(phase, data.x.rows());
+        let steps = training.steps_for(phase, data.x.rows());
         progress.start(
             "training ensemble",
             epochs as u64 * fitted.members.len() as u64,
@@ -196,7 +197,7 @@ impl Ensemble {
                     || training.rng(i, Purpose::Train),
                     m.penalty.as_ref(),
                     resampled.as_ref().unwrap_or(data),
-                    epochs,
+                    steps,
                     progress,
                 )
                 .map(|_| ())

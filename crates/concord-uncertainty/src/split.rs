@@ -107,6 +107,7 @@ impl SplitNetwork {
         // `train` is only called with a fitted state.
         let f = self.fitted.as_mut().expect("fitted before training");
         let epochs = t.epochs_for(phase, data.x.rows());
+        let steps = t.steps_for(phase, data.x.rows());
         progress.start("training split network", 2 * epochs as u64);
         train_stage(
             &mut f.net,
@@ -115,7 +116,7 @@ impl SplitNetwork {
             || t.rng(0, Purpose::Train),
             None,
             data,
-            epochs,
+            steps,
             progress,
         )?;
         train_stage(
@@ -125,7 +126,7 @@ impl SplitNetwork {
             || t.rng(1, Purpose::Train),
             None,
             data,
-            epochs,
+            steps,
             progress,
         )?;
         progress.finish();

@@ -28,9 +28,20 @@ pub struct Training {
     /// A full fit runs at least this many optimiser steps, so a 20-row dataset (one batch
     /// per epoch) still converges. Default 4000.
     pub min_steps: usize,
+    /// A full fit runs at most this many optimiser steps (per stage), so its cost stops
+    /// growing with the rows once `epochs` epochs would take more: at the defaults, beyond
+    /// 2,560 rows (20,000 steps of 64 rows are 1.28 million samples, 43 passes over 30,000
+    /// rows, 4.3 over 300,000). `usize::MAX` trains whole epochs at any size. Default 20,000.
+    #[serde(default = "default_max_steps")]
+    pub max_steps: usize,
     /// Epochs of a warm-start [`update`](crate::UncertaintyEstimator::update) (per stage).
     /// Default 50.
     pub warm_epochs: usize,
+    /// A warm start runs at most this many optimiser steps (per stage), so a pass of the
+    /// iterative mode costs the same on a large aggregate as on a small one. Default 2,000
+    /// (50 epochs of up to 2,560 rows).
+    #[serde(default = "default_warm_max_steps")]
+    pub warm_max_steps: usize,
     /// Mini-batch size. Default 64.
     pub batch_size: usize,
     /// Adam learning rate. Default `1e-3`.
@@ -49,13 +60,23 @@ impl Default for Training {
             activation: Activation::LeakyRelu,
             epochs: 500,
             min_steps: 4000,
+            max_steps: default_max_steps(),
             warm_epochs: 50,
+            warm_max_steps: default_warm_max_steps(),
             batch_size: 64,
             learning_rate: 1e-3,
             early_stopping: None,
             seed: 0,
         }
     }
+}
+
+fn default_max_steps() -> usize {
+    20_000
+}
+
+fn default_warm_max_steps() -> usize {
+    2_000
 }
 
 /// A full fit from fresh weights, or a warm start from the current ones.
@@ -82,15 +103,29 @@ impl Training {
         Ok(())
     }
 
-    /// Epochs one stage runs on `rows` training rows.
-    pub(crate) fn epochs_for(&self, phase: Phase, rows: usize) -> usize {
+    /// Optimiser steps one stage runs on `rows` training rows: whole epochs (`epochs`, or
+    /// enough to reach `min_steps`; `warm_epochs` for a warm start) unless they exceed the
+    /// phase's cap, which then ends the last epoch early.
+    pub(crate) fn steps_for(&self, phase: Phase, rows: usize) -> usize {
+        let steps_per_epoch = rows.div_ceil(self.batch_size).max(1);
         match phase {
-            Phase::Full => {
-                let steps_per_epoch = rows.div_ceil(self.batch_size).max(1);
-                self.epochs.max(self.min_steps.div_ceil(steps_per_epoch))
-            }
-            Phase::Warm => self.warm_epochs,
+            Phase::Full => self
+                .epochs
+                .max(self.min_steps.div_ceil(steps_per_epoch))
+                .saturating_mul(steps_per_epoch)
+                .min(self.max_steps),
+            Phase::Warm => self
+                .warm_epochs
+                .saturating_mul(steps_per_epoch)
+                .min(self.warm_max_steps),
         }
+    }
+
+    /// The epochs (the last possibly partial) of [`Training::steps_for`]: a stage's
+    /// progress total.
+    pub(crate) fn epochs_for(&self, phase: Phase, rows: usize) -> usize {
+        self.steps_for(phase, rows)
+            .div_ceil(rows.div_ceil(self.batch_size).max(1))
     }
 
     /// The trainer configuration of one stage.
@@ -208,7 +243,7 @@ pub(crate) fn train_stage(
     rng: impl FnOnce() -> ChaCha8Rng,
     penalty: Option<&Penalty<f32>>,
     data: &Scaled,
-    epochs: usize,
+    steps: usize,
     progress: &dyn Progress,
 ) -> Result<FitReport, UncertaintyError> {
     let trainer = match slot {
@@ -221,7 +256,7 @@ pub(crate) fn train_stage(
             slot.insert(t)
         }
     };
-    Ok(trainer.fit(net, &data.x, &data.y, epochs, progress)?)
+    Ok(trainer.fit_steps(net, &data.x, &data.y, steps, progress)?)
 }
 
 /// Per-cell mean and population variance over samples `(row-major tables of equal shape)`,
@@ -264,8 +299,28 @@ mod tests {
         };
         // 20 rows in batches of 8: 3 steps per epoch, so 34 epochs reach 100 steps.
         assert_eq!(t.epochs_for(Phase::Full, 20), 34);
+        assert_eq!(t.steps_for(Phase::Full, 20), 102);
         assert_eq!(t.epochs_for(Phase::Full, 8000), 10);
         assert_eq!(t.epochs_for(Phase::Warm, 20), 3);
+    }
+
+    #[test]
+    fn the_step_budget_stops_growing_with_the_rows() {
+        let t = Training::default();
+        // Below the cap: whole epochs, as without one (500 epochs of 32 batches).
+        assert_eq!(t.steps_for(Phase::Full, 2_000), 16_000);
+        assert_eq!(t.steps_for(Phase::Warm, 2_000), 1_600);
+        for rows in [30_000, 300_000, 3_000_000] {
+            assert_eq!(t.steps_for(Phase::Full, rows), t.max_steps);
+            assert_eq!(t.steps_for(Phase::Warm, rows), t.warm_max_steps);
+        }
+        // 300,000 rows are 4,688 batches: 20,000 steps end in the fifth epoch.
+        assert_eq!(t.epochs_for(Phase::Full, 300_000), 5);
+        let unbounded = Training {
+            max_steps: usize::MAX,
+            ..Training::default()
+        };
+        assert_eq!(unbounded.steps_for(Phase::Full, 300_000), 500 * 4_688);
     }
 
     #[test]

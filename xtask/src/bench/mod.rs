@@ -5,6 +5,7 @@ mod conflict;
 mod data;
 mod nn;
 mod options;
+mod pipeline;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -22,6 +23,8 @@ struct Bench {
 pub struct Options {
     /// Smaller sizes for a smoke run.
     pub quick: bool,
+    /// Only these cases, for benchmarks that have named cases (`pipeline`); empty: all.
+    pub cases: Vec<String>,
 }
 
 const BENCHES: &[Bench] = &[
@@ -50,10 +53,15 @@ const BENCHES: &[Bench] = &[
         about: "Option Class step: single run on 2,000 / 20,000 rows, one iterative pass on 2,000",
         run: options::run,
     },
+    Bench {
+        name: "pipeline",
+        about: "the whole default `clean` at 1k/30k/300k x 9/7, 300k x 38/24, 3M x 7/7 and one iterative pass: time and peak memory per stage",
+        run: pipeline::run,
+    },
 ];
 
 /// Runs the named benchmarks (all when `names` is empty) and writes `out/<name>.json`.
-pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), String> {
+pub fn run(names: &[String], out: &Path, options: Options, list: bool) -> Result<(), String> {
     if list {
         for b in BENCHES {
             println!("{:<12} {}", b.name, b.about);
@@ -62,7 +70,6 @@ pub fn run(names: &[String], out: &Path, quick: bool, list: bool) -> Result<(), 
     }
     let selected = crate::select(BENCHES, names, |b| b.name, "benchmark")?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let options = Options { quick };
     for b in selected {
         eprintln!("bench {}: {}", b.name, b.about);
         let figures = (b.run)(&options)?;

@@ -1,0 +1,525 @@
+//! `bench pipeline`: the whole default `concord clean` at real dataset sizes, stage by stage.
+//!
+//! Each case generates seeded reaching demonstrations (see [`reaching`]), writes them as CSV,
+//! and then runs exactly what `concord clean IN -o OUT` runs with its defaults: read the CSV,
+//! [`option_classes`] with `OptionClassConfig::default()`, the before/after metric
+//! ([`correction_outcome`] with the CLI's default rule), and the three output files. Every
+//! stage records its wall time and the process' peak resident memory (`VmHWM` of
+//! `/proc/self/status`) when it ends; the peak is reset (`/proc/self/clear_refs`, `5`)
+//! before each case, so a case's peak is its own. The detector's training is timed apart
+//! from the rest of `option_classes` through the progress events it reports.
+//!
+//! Cases (rows x state dims / action dims, 150-frame episodes): 1k, 30k and 300k x 9/7 (a
+//! robomimic-like arm), 300k x 38/24 (DexMimicGen-like) and 3M x 7/7; plus one iterative pass
+//! after a new 150-frame episode joins 30k x 9/7, and `30k-whole-epochs`: 30k x 9/7 with
+//! the detector's schedule before its step caps (the "today" figure of the issue), measured
+//! in the same run. `--quick` runs 1k and 5k only. `--case NAME` (repeatable) runs only the
+//! named cases: `30k-whole-epochs`, `1k`, `30k`, `300k`, `300k-38x24`, `3M`, `iterative`.
+//!
+//! Each target of issue 16 is written beside its case with `pass: true/false`; the bars are
+//! fixed here, before measuring, and never adjusted to the result.
+//!
+//! The Python peer (`python/peer.py` beside this file: a numpy CVA over the same rows'
+//! kernel-weight neighbourhoods and scikit-learn DBSCAN) runs on the same CSV in the same
+//! run when `CONCORD_BENCH_PYTHON` names an interpreter with numpy and scikit-learn (the
+//! bench never installs anything); otherwise the JSON says why it was skipped.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use concord_cluster::{dbscan, mean_nn_distance};
+use concord_conflict::{ConflictConfig, conflict_report};
+use concord_data::io::{ReadOptions, write_with};
+use concord_data::progress::Progress;
+use concord_data::{ActionSpace, Dataset, Matrix, Normaliser};
+use concord_options::{
+    Detector, IterativeCleaner, OptionClassConfig, PairRule, correction_outcome, mean_step_length,
+    option_classes,
+};
+use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+use rand_distr::{Distribution, Normal};
+use serde_json::{Value, json};
+
+use super::{Options, peak_rss_bytes};
+
+/// Rows of the CVA and DBSCAN the Python peer and Concord both time (`python/peer.py` has
+/// the same numbers).
+const PEER_CVA_ROWS: usize = 10_000;
+const PEER_DBSCAN_ROWS: usize = 300_000;
+
+/// Frames of every generated episode.
+const FRAMES: usize = 150;
+
+/// One benchmark case and the bars it is judged by (issue 16's targets).
+struct Case {
+    name: &'static str,
+    rows: usize,
+    state_dim: usize,
+    action_dim: usize,
+    /// Wall-time bar of the whole `clean`, seconds (`None`: recorded, not judged).
+    max_seconds: Option<f64>,
+    /// Peak-memory bar, bytes.
+    max_peak_bytes: Option<u64>,
+    /// Train the detector in whole epochs at any size (the schedule before the step caps:
+    /// what `concord clean` did when issue 16 was filed), for the before/after comparison.
+    whole_epochs: bool,
+}
+
+const GIB: u64 = 1 << 30;
+
+const CASES: &[Case] = &[
+    Case {
+        name: "30k-whole-epochs",
+        rows: 30_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: true,
+    },
+    Case {
+        name: "1k",
+        rows: 1_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+    Case {
+        name: "30k",
+        rows: 30_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: Some(10.0),
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+    Case {
+        name: "300k",
+        rows: 300_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: Some(120.0),
+        max_peak_bytes: Some(4 * GIB),
+        whole_epochs: false,
+    },
+    Case {
+        name: "300k-38x24",
+        rows: 300_000,
+        state_dim: 38,
+        action_dim: 24,
+        max_seconds: Some(300.0),
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+    Case {
+        name: "3M",
+        rows: 3_000_000,
+        state_dim: 7,
+        action_dim: 7,
+        max_seconds: Some(1800.0),
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+];
+
+const QUICK_CASES: &[Case] = &[
+    Case {
+        name: "1k",
+        rows: 1_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+    Case {
+        name: "5k",
+        rows: 5_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+    },
+];
+
+/// The iterative target: one pass after a 150-frame episode joins this many rows, under 1 s.
+const ITERATIVE_ROWS: usize = 30_000;
+const ITERATIVE_MAX_SECONDS: f64 = 1.0;
+
+pub fn run(options: &Options) -> Result<Value, String> {
+    let dir = std::env::temp_dir().join(format!("concord-bench-pipeline-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let result = run_in(options, &dir);
+    // Best effort: the directory only holds generated files.
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+fn run_in(options: &Options, dir: &Path) -> Result<Value, String> {
+    let wanted = |name: &str| options.cases.is_empty() || options.cases.iter().any(|c| c == name);
+    let all = if options.quick { QUICK_CASES } else { CASES };
+    let mut cases = Vec::new();
+    for case in all.iter().filter(|c| wanted(c.name)) {
+        eprintln!(
+            "  case {}: {} rows x {}/{}",
+            case.name, case.rows, case.state_dim, case.action_dim
+        );
+        let figures = run_case(case, dir)?;
+        eprintln!("  case {}: {}", case.name, figures);
+        cases.push(figures);
+    }
+    let iterative = if !options.quick && wanted("iterative") {
+        let figures = iterative_pass()?;
+        eprintln!("  iterative: {figures}");
+        Some(figures)
+    } else {
+        None
+    };
+    Ok(json!({
+        "command": format!(
+            "cargo xtask bench pipeline{}{}",
+            if options.quick { " --quick" } else { "" },
+            options.cases.iter().map(|c| format!(" --case {c}")).collect::<String>()
+        ),
+        "build": if cfg!(debug_assertions) { "debug" } else { "release" },
+        "threads": rayon::current_num_threads(),
+        "load_average_at_start": load_average(),
+        "config": "OptionClassConfig::default() (what `concord clean` runs without options)",
+        "generator": "reaching demonstrations: 150-frame episodes, half pass an obstacle on the left, half on the right (seeded ChaCha8)",
+        "peak_rss": "VmHWM of /proc/self/status at the end of each stage, reset before each case",
+        "cases": cases,
+        "iterative": iterative,
+    }))
+}
+
+/// Seeded reaching demonstrations, `FRAMES` frames per episode, at least `rows` rows (cut
+/// to exactly `rows`).
+///
+/// The first `action_dim` state coordinates are joint positions the actions move
+/// (`q += 0.014 a`, actions clipped to `[-1, 1]`); the remaining `state_dim - action_dim`
+/// are the episode's context (an object's 2-D position seen through a fixed random linear
+/// map, plus sensor noise), so the data's intrinsic dimension stays low in a wide state, as
+/// in real datasets. Every episode goes from `q0 ~ -0.8` to `q0 ~ +0.8` around an obstacle
+/// at the origin of `(q0, q1)`: its demonstrator passes left or right (a coin per episode),
+/// the conflict the pipeline must find; the other joints settle towards per-episode goals.
+pub fn reaching(seed: u64, rows: usize, state_dim: usize, action_dim: usize) -> Dataset {
+    assert!(action_dim >= 2 && state_dim >= action_dim);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let context_dim = state_dim - action_dim;
+    let noise = Normal::new(0.0, 0.05).expect("valid normal");
+    let sensor = Normal::new(0.0, 0.01).expect("valid normal");
+    let map: Vec<[f64; 2]> = (0..context_dim)
+        .map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
+        .collect();
+    let (mut states, mut actions) = (Vec::new(), Vec::new());
+    let (mut trajectory, mut step) = (Vec::new(), Vec::new());
+    let mut episode = 0u32;
+    while trajectory.len() < rows {
+        let side = if rng.random_range(0..2) == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+        let object = [rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)];
+        let mut q: Vec<f64> = (0..action_dim)
+            .map(|k| match k {
+                0 => -0.8 + noise.sample(&mut rng),
+                _ => rng.random_range(-0.3..0.3),
+            })
+            .collect();
+        let goal: Vec<f64> = (0..action_dim)
+            .map(|_| rng.random_range(-0.3..0.3))
+            .collect();
+        for t in 0..FRAMES.min(rows - trajectory.len()) {
+            states.extend_from_slice(&q);
+            states.extend(
+                map.iter()
+                    .map(|m| m[0] * object[0] + m[1] * object[1] + sensor.sample(&mut rng)),
+            );
+            // In the (q0, q1) plane: to the waypoint beside the obstacle, then to the goal.
+            let target = if q[0] < 0.0 {
+                [0.0, 0.55 * side]
+            } else {
+                [0.8, goal[1]]
+            };
+            let d = [target[0] - q[0], target[1] - q[1]];
+            let norm = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-9);
+            let mut a: Vec<f64> = (0..action_dim)
+                .map(|k| match k {
+                    0 | 1 => d[k] / norm,
+                    _ => 3.0 * (goal[k] - q[k]),
+                })
+                .collect();
+            for (ak, qk) in a.iter_mut().zip(q.iter_mut()) {
+                *ak = (*ak + noise.sample(&mut rng)).clamp(-1.0, 1.0);
+                *qk += 0.014 * *ak;
+            }
+            actions.extend_from_slice(&a);
+            trajectory.push(episode);
+            step.push(t as u32);
+        }
+        episode += 1;
+    }
+    let n = trajectory.len();
+    let names = |prefix: &str, k: usize| (0..k).map(|i| format!("{prefix}{i}")).collect();
+    Dataset::builder(
+        Matrix::new(n, state_dim, states).expect("rows x state_dim values"),
+        Matrix::new(n, action_dim, actions).expect("rows x action_dim values"),
+    )
+    .trajectory(trajectory)
+    .step(step)
+    .state_names(names("s", state_dim))
+    .action_names(names("a_", action_dim))
+    .action_space(ActionSpace::uniform_continuous(action_dim, -1.0, 1.0).expect("valid range"))
+    .build()
+    .expect("generated data is valid")
+}
+
+/// Stage timings of one run, with the peak memory at the end of each.
+#[derive(Default)]
+struct Stages {
+    entries: Vec<Value>,
+    last: Option<Instant>,
+}
+
+impl Stages {
+    fn begin(&mut self) {
+        self.last = Some(Instant::now());
+    }
+
+    /// Closes the stage that began at the last `begin`/`end`; returns its time.
+    fn end(&mut self, name: &str) -> Duration {
+        let now = Instant::now();
+        let took = now - self.last.unwrap_or(now);
+        self.last = Some(now);
+        self.entries.push(json!({
+            "stage": name,
+            "seconds": took.as_secs_f64(),
+            "peak_rss_bytes": peak_rss_bytes(),
+        }));
+        took
+    }
+}
+
+/// A progress sink that records how long the detector's training tasks took.
+#[derive(Default)]
+struct TrainingTimer {
+    state: Mutex<(Option<Instant>, Duration, Vec<String>)>,
+}
+
+impl Progress for TrainingTimer {
+    fn start(&self, task: &str, _total: u64) {
+        let mut s = self.state.lock().expect("not poisoned");
+        s.0 = Some(Instant::now());
+        if !s.2.iter().any(|t| t == task) {
+            s.2.push(task.to_owned());
+        }
+    }
+
+    fn advance(&self, _done: u64) {}
+
+    fn finish(&self) {
+        let mut s = self.state.lock().expect("not poisoned");
+        if let Some(start) = s.0.take() {
+            s.1 += start.elapsed();
+        }
+    }
+}
+
+fn run_case(case: &Case, dir: &Path) -> Result<Value, String> {
+    let input = dir.join(format!("{}.csv", case.name));
+    {
+        let data = reaching(16, case.rows, case.state_dim, case.action_dim);
+        concord_data::io::write(&input, &data).map_err(|e| e.to_string())?;
+    }
+    reset_peak_rss();
+    let baseline = peak_rss_bytes();
+    let mut stages = Stages::default();
+    let total = Instant::now();
+    stages.begin();
+    let data =
+        concord_data::io::read(&input, &ReadOptions::default()).map_err(|e| e.to_string())?;
+    stages.end("read CSV");
+    let config = if case.whole_epochs {
+        whole_epochs()
+    } else {
+        OptionClassConfig::default()
+    };
+    let timer = TrainingTimer::default();
+    let cleaned = option_classes(&data, &config, &timer).map_err(|e| e.to_string())?;
+    let pass = stages.end("option_classes");
+    let (_, training, tasks) = timer.state.into_inner().expect("not poisoned");
+    let step = mean_step_length(&data).map_err(|e| e.to_string())?;
+    let rule = PairRule::new(
+        if step > 0.0 { 1.5 * step } else { 0.05 },
+        vec![None; data.action_dim()],
+    );
+    let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(|e| e.to_string())?;
+    stages.end("before/after metric");
+    let output = dir.join(format!("{}.clean.csv", case.name));
+    concord_data::io::write(&output, &cleaned.data).map_err(|e| e.to_string())?;
+    write_with(&dir.join(format!("{}.changes.csv", case.name)), |out| {
+        cleaned.report.write_changes_csv(out)
+    })
+    .map_err(|e| e.to_string())?;
+    write_with(&dir.join(format!("{}.report.json", case.name)), |out| {
+        std::io::Write::write_all(out, cleaned.report.to_json().as_bytes())
+    })
+    .map_err(|e| e.to_string())?;
+    stages.end("write outputs");
+    let seconds = total.elapsed().as_secs_f64();
+    let peak = peak_rss_bytes();
+    let peer = python_peer(&input);
+    let same_work = same_work_as_peer(&data)?;
+    Ok(json!({
+        "case": case.name,
+        "schedule": if case.whole_epochs { "whole epochs (before the step caps)" } else { "default" },
+        "rows": data.len(),
+        "state_dim": data.state_dim(),
+        "action_dim": data.action_dim(),
+        "input_bytes": std::fs::metadata(&input).map(|m| m.len()).ok(),
+        "seconds": seconds,
+        "peak_rss_bytes": peak,
+        "rss_before_bytes": baseline,
+        "stages": stages.entries,
+        "option_classes_split": {
+            "detector_training_seconds": training.as_secs_f64(),
+            "detector_tasks": tasks,
+            "rest_seconds": (pass - training).as_secs_f64(),
+        },
+        "classes": cleaned.report.classes.len(),
+        "changes": cleaned.report.changes.len(),
+        "before_after": {
+            "conflict_set": outcome.conflict_set,
+            "remaining": outcome.remaining,
+            "overcorrected": outcome.overcorrected,
+        },
+        "targets": {
+            "max_seconds": case.max_seconds,
+            "seconds_pass": case.max_seconds.map(|m| seconds <= m),
+            "max_peak_bytes": case.max_peak_bytes,
+            "peak_pass": case.max_peak_bytes.zip(peak).map(|(m, p)| p <= m),
+        },
+        "python_peer": peer,
+        "concord_same_work_as_peer": same_work,
+    }))
+}
+
+/// What the Python peer times, done by Concord on the same rows: the exact CVA on the first
+/// `PEER_CVA_ROWS` rows, the mean nearest-neighbour distance of all normalised states, and
+/// DBSCAN on the first `PEER_DBSCAN_ROWS` at `eps = 6 d`, `min_pts = 3`.
+fn same_work_as_peer(data: &Dataset) -> Result<Value, String> {
+    let cva_rows: Vec<usize> = (0..data.len().min(PEER_CVA_ROWS)).collect();
+    let head = data.select_rows(&cva_rows).map_err(|e| e.to_string())?;
+    let start = Instant::now();
+    conflict_report(
+        &head,
+        &ConflictConfig::default(),
+        &concord_data::progress::Silent,
+    )
+    .map_err(|e| e.to_string())?;
+    let cva = start.elapsed().as_secs_f64();
+    let states = Normaliser::fit(data.states())
+        .and_then(|n| n.apply(data.states()))
+        .map_err(|e| e.to_string())?;
+    let start = Instant::now();
+    let d = mean_nn_distance(&states).map_err(|e| e.to_string())?;
+    let nn = start.elapsed().as_secs_f64();
+    let dbscan_rows: Vec<usize> = (0..data.len().min(PEER_DBSCAN_ROWS)).collect();
+    let head = states.select_rows(&dbscan_rows);
+    let start = Instant::now();
+    let clusters = dbscan(&head, 6.0 * d, 3)
+        .map_err(|e| e.to_string())?
+        .clusters()
+        .len();
+    Ok(json!({
+        "cva_rows": cva_rows.len(),
+        "cva_exact_seconds": cva,
+        "mean_nn": d,
+        "mean_nn_seconds": nn,
+        "dbscan_rows": dbscan_rows.len(),
+        "dbscan_seconds": start.elapsed().as_secs_f64(),
+        "dbscan_clusters": clusters,
+    }))
+}
+
+/// The default configuration with the detector's step caps lifted.
+fn whole_epochs() -> OptionClassConfig {
+    let mut config = OptionClassConfig::default();
+    if let Detector::SplitNet(training) = &mut config.detector {
+        training.max_steps = usize::MAX;
+        training.warm_max_steps = usize::MAX;
+    }
+    config
+}
+
+/// One iterative pass after a new 150-frame episode joins `ITERATIVE_ROWS` rows.
+fn iterative_pass() -> Result<Value, String> {
+    let data = reaching(16, ITERATIVE_ROWS + FRAMES, 9, 7);
+    let mut parts = data.split_by_trajectory();
+    let extra = parts.pop().ok_or("no episodes generated")?;
+    let mut base = parts.remove(0);
+    for p in &parts {
+        base.append(p).map_err(|e| e.to_string())?;
+    }
+    let mut cleaner =
+        IterativeCleaner::new(OptionClassConfig::default()).map_err(|e| e.to_string())?;
+    let first = cleaner
+        .add_trajectory(&base, &concord_data::progress::Silent)
+        .map_err(|e| e.to_string())?;
+    let pass = cleaner
+        .add_trajectory(&extra, &concord_data::progress::Silent)
+        .map_err(|e| e.to_string())?;
+    let seconds = pass.elapsed.as_secs_f64();
+    Ok(json!({
+        "rows_before": base.len(),
+        "rows_after": pass.cleaned.data.len(),
+        "warm_start": pass.warm,
+        "first_full_pass_seconds": first.elapsed.as_secs_f64(),
+        "pass_seconds": seconds,
+        "targets": {
+            "max_seconds": ITERATIVE_MAX_SECONDS,
+            "seconds_pass": seconds <= ITERATIVE_MAX_SECONDS,
+        },
+    }))
+}
+
+/// Resets the peak resident memory to the current one (Linux 4.0+); a no-op elsewhere.
+fn reset_peak_rss() {
+    // Best effort: on a kernel without it the peak simply covers the whole process.
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+fn load_average() -> Option<String> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+}
+
+/// The Python a user would write, on the same CSV: see `python/peer.py`.
+fn python_peer(input: &Path) -> Value {
+    let Some(python) = std::env::var_os("CONCORD_BENCH_PYTHON").map(PathBuf::from) else {
+        return json!({"skipped": "CONCORD_BENCH_PYTHON is not set (an interpreter with numpy and scikit-learn)"});
+    };
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/bench/python/peer.py");
+    let output = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(input)
+        .output();
+    match output {
+        Ok(out) if out.status.success() => serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| json!({"skipped": format!("the peer printed no JSON: {e}")})),
+        Ok(out) => json!({
+            "skipped": format!(
+                "{} failed: {}",
+                python.display(),
+                String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+            )
+        }),
+        Err(e) => json!({"skipped": format!("{}: {e}", python.display())}),
+    }
+}
