@@ -136,7 +136,7 @@ impl CleanParams {
     }
 
     /// The detector networks' schedule: the library default with this seed, and with
-    /// `epochs` (and no minimum step count) when given.
+    /// exactly `epochs` whole epochs (no minimum or maximum step count) when given.
     pub fn training(&self) -> Training {
         training(self.epochs, self.seed)
     }
@@ -173,8 +173,9 @@ impl CleanParams {
     }
 }
 
-/// The library's network schedule with `seed`, and with `epochs` per stage (and no minimum
-/// step count) when given: what `--epochs` and `--seed` mean on every command.
+/// The library's network schedule with `seed`, and with exactly `epochs` whole epochs per
+/// stage (no minimum or maximum step count) when given: what `--epochs` and `--seed` mean
+/// on every command.
 pub fn training(epochs: Option<u32>, seed: u64) -> Training {
     let mut training = Training {
         seed,
@@ -183,6 +184,7 @@ pub fn training(epochs: Option<u32>, seed: u64) -> Training {
     if let Some(e) = epochs {
         training.epochs = e as usize;
         training.min_steps = 0;
+        training.max_steps = usize::MAX;
     }
     training
 }
