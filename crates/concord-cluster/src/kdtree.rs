@@ -203,13 +203,7 @@ impl KdTree {
     pub(crate) fn box_distance2(&self, id: usize, q: &[f64]) -> f64 {
         let mut sum = 0.0;
         for ((&x, &lo), &hi) in q.iter().zip(self.lower(id)).zip(self.upper(id)) {
-            let d = if x < lo {
-                lo - x
-            } else if x > hi {
-                x - hi
-            } else {
-                0.0
-            };
+            let d = axis_gap(x, lo, hi);
             sum += d * d;
         }
         sum
@@ -222,13 +216,7 @@ impl KdTree {
     pub(crate) fn box_beyond(&self, id: usize, q: &[f64], r2: f64) -> bool {
         let mut sum = 0.0;
         for ((&x, &lo), &hi) in q.iter().zip(self.lower(id)).zip(self.upper(id)) {
-            let d = if x < lo {
-                lo - x
-            } else if x > hi {
-                x - hi
-            } else {
-                0.0
-            };
+            let d = axis_gap(x, lo, hi);
             sum += d * d;
             if sum > r2 {
                 return true;
@@ -425,6 +413,17 @@ pub(crate) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
         let d = x - y;
         sum + d * d
     })
+}
+
+/// How far `x` lies outside `[lo, hi]` (0 inside): one column's share of a box distance.
+pub(crate) fn axis_gap(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo - x
+    } else if x > hi {
+        x - hi
+    } else {
+        0.0
+    }
 }
 
 /// Whether `squared_distance(a, b) <= r2`, stopping once the partial sum (the same terms in

@@ -11,6 +11,7 @@
 use concord_data::Matrix;
 
 use crate::ClusterError;
+use crate::kdtree::axis_gap;
 
 /// How [`partition`] cuts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -129,13 +130,7 @@ impl Cell {
         x.iter()
             .zip(self.low.iter().zip(&self.high))
             .map(|(&v, (&lo, &hi))| {
-                let d = if v < lo {
-                    lo - v
-                } else if v > hi {
-                    v - hi
-                } else {
-                    0.0
-                };
+                let d = axis_gap(v, lo, hi);
                 d * d
             })
             .sum()

@@ -48,8 +48,8 @@ proptest! {
             prop_assert!(rows.iter().all(|&r| groups[r] == part.group));
             for &i in &part.core {
                 prop_assert!(owner[i].replace(p).is_none(), "row {i} owned twice");
-                for j in 0..states.rows() {
-                    if groups[j] == part.group && distance(states.row(i), states.row(j)) <= halo {
+                for (j, &group) in groups.iter().enumerate() {
+                    if group == part.group && distance(states.row(i), states.row(j)) <= halo {
                         prop_assert!(rows.binary_search(&j).is_ok(), "part {p}: core {i} misses {j}");
                     }
                 }
