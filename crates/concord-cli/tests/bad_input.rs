@@ -151,7 +151,7 @@ fn negative_numbers_parse_as_values() {
     ]);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(
-        stderr.contains("threshold -0.5 is outside [0, 1]"),
+        stderr.contains("threshold -0.5: expected a number in [0, 1]"),
         "{stderr}"
     );
     let (code, _, stderr) = common::run(&[

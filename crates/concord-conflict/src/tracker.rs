@@ -46,7 +46,7 @@ pub fn conflict_report(
 /// let next = Dataset::builder(
 ///     Matrix::from_rows(&[[0.5], [0.52]])?,
 ///     Matrix::from_rows(&[[1.0], [-1.0]])?,
-/// ).trajectory(vec![1, 1]).build()?;
+/// ).trajectory(vec![1, 1]).original_row(vec![3, 4]).build()?; // row ids stay distinct
 ///
 /// let config = ConflictConfig::default();
 /// let mut tracker = ConflictTracker::new(&first, &config, &Silent)?;

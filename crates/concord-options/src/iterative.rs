@@ -38,7 +38,9 @@ pub struct Pass {
 /// for t in 0..3u32 {
 ///     let states = Matrix::from_rows(&[[0.0], [0.5], [1.0]])?;
 ///     let actions = Matrix::from_rows(&[[1.0], [1.0], [1.0]])?;
-///     let demo = Dataset::builder(states, actions).trajectory(vec![t; 3]).build()?;
+///     // Row ids stay distinct across the aggregate (`concord::Session` numbers them for you).
+///     let ids = (0..3).map(|s| 3 * t as usize + s).collect();
+///     let demo = Dataset::builder(states, actions).trajectory(vec![t; 3]).original_row(ids).build()?;
 ///     let pass = cleaner.add_trajectory(&demo, &Silent)?;
 ///     assert_eq!(pass.cleaned.data.len(), 3 * (t as usize + 1));
 /// }
@@ -74,7 +76,8 @@ impl IterativeCleaner {
     }
 
     /// Adds `trajectory` (any rows; usually one new demonstration) to the aggregate and
-    /// corrects the aggregate's original labels.
+    /// corrects the aggregate's original labels. Its row ids (`original_row`) must differ
+    /// from every row id already in the aggregate (a `DataError` otherwise).
     pub fn add_trajectory(
         &mut self,
         trajectory: &Dataset,
