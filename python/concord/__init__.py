@@ -104,6 +104,7 @@ def _role(value):
 
 
 def _settings(
+    resolution="joint",
     detector="ue",
     threshold=None,
     mf=None,
@@ -117,6 +118,7 @@ def _settings(
     """The Rust core's `CleanParams` as JSON; it checks every value."""
     params = json.loads(_concord.default_params())
     given = {
+        "resolution": resolution,
         "detector": detector,
         "threshold": threshold,
         "select": select,
@@ -130,6 +132,7 @@ def _settings(
     if cva_sigma is not None:
         given["cva_sigma"] = cva_sigma
     choices = {
+        "resolution": ("joint", "thesis"),
         "detector": ("ue", "cva", "consensus", "classifier"),
         "select": ("greedy", "proportional", "kde"),
         "replacement": ("split", "single"),
@@ -263,7 +266,9 @@ def find_conflicts(
     score normalised to [0, 1]) per action column, ``is_conflict`` (the row is in an option
     class) and ``class_<action>`` (the option class of that action column, or missing).
 
-    Settings (keywords, the ``concord clean`` options): ``detector`` (``"ue"``, ``"cva"``,
+    Settings (keywords, the ``concord clean`` options): ``resolution`` (``"joint"``, the
+    default, or ``"thesis"``: the thesis' per-dimension rule, which alone reads the rest),
+    ``detector`` (``"ue"``, ``"cva"``,
     ``"consensus"``, ``"classifier"``), ``threshold`` (``None``: automatic), ``mf``,
     ``select`` (``"greedy"``, ``"proportional"``, ``"kde"``), ``replacement``
     (``"split"``, ``"single"``), ``seed``, ``epochs``, ``cva_sigma``.

@@ -25,8 +25,10 @@ import concord
 ROOT = Path(__file__).resolve().parents[2]
 OBSTACLE = ROOT / "fixtures" / "obstacle2d_demos.csv"
 TWOGOAL = ROOT / "fixtures" / "twogoal1d_demos.csv"
+# These tests check the detector pipeline (per-dimension scores, network training), which
+# only the thesis resolution runs; the joint default reads none of its settings.
 # Fast settings: the CVA detector trains no network.
-FAST = dict(detector="cva", seed=3)
+FAST = dict(resolution="thesis", detector="cva", seed=3)
 
 
 def cli() -> Path:
@@ -136,7 +138,7 @@ def test_clean_changes_only_action_values_and_reports_each_change(obstacle):
 
 def cli_clean(tmp_path: Path, *flags: str):
     out = tmp_path / "cleaned.csv"
-    done = run_cli("clean", OBSTACLE, "-o", out, *flags)
+    done = run_cli("clean", OBSTACLE, "-o", out, "--resolution", "thesis", *flags)
     assert done.returncode == 0, done.stderr
     return (
         # pandas' default float parser is not round-trip exact; concord's is.
@@ -148,9 +150,9 @@ def cli_clean(tmp_path: Path, *flags: str):
 
 def assert_same_as_cli(obstacle, cleaned, report, cli_out):
     cli_data, cli_report, cli_changes = cli_out
-    # The CLI's report.json adds what only the CLI computes: its --resolve summary and the
-    # per-episode conflict table of its before/after metric.
-    cli_doc = {k: v for k, v in json.loads(cli_report).items() if k not in ("resolve", "episode_conflicts")}
+    # The CLI's report.json adds what only the CLI computes: its --resolve summary, the
+    # per-episode conflict table of its before/after metric, and the output-set manifest.
+    cli_doc = {k: v for k, v in json.loads(cli_report).items() if k not in ("resolve", "episode_conflicts", "output_set")}
     assert json.loads(report.to_json()) == cli_doc
     # The CLI writes numbers in their shortest round-trip form: parsing gives the same bits.
     assert np.array_equal(cleaned[["a_x", "a_y"]].to_numpy(), cli_data[["a_x", "a_y"]].to_numpy())
@@ -170,7 +172,7 @@ def test_results_equal_the_clis_for_the_same_file_and_seed(obstacle, tmp_path):
 
 
 def test_split_network_results_equal_the_clis_bit_for_bit(obstacle, tmp_path):
-    cleaned, report = concord.clean(obstacle, detector="ue", epochs=20, seed=5)
+    cleaned, report = concord.clean(obstacle, resolution="thesis", detector="ue", epochs=20, seed=5)
     cli_out = cli_clean(tmp_path, "--detector", "ue", "--epochs", "20", "--seed", "5")
     assert_same_as_cli(obstacle, cleaned, report, cli_out)
 
@@ -250,7 +252,7 @@ def test_file_errors_are_the_clis_messages(tmp_path):
 
 def test_progress_reaches_the_callback(obstacle):
     seen = []
-    concord.find_conflicts(obstacle, detector="ue", epochs=5, progress=lambda *a: seen.append(a))
+    concord.find_conflicts(obstacle, resolution="thesis", detector="ue", epochs=5, progress=lambda *a: seen.append(a))
     assert seen, "no progress reported"
     task, done, total = seen[-1]
     assert isinstance(task, str) and 0 <= done <= total
@@ -264,7 +266,7 @@ def test_the_gil_is_released_during_a_call(obstacle):
 
     def work():
         started.set()
-        concord.clean(obstacle, detector="ue", epochs=40, seed=1, progress=False)
+        concord.clean(obstacle, resolution="thesis", detector="ue", epochs=40, seed=1, progress=False)
 
     worker = threading.Thread(target=work)
     worker.start()
@@ -280,14 +282,14 @@ def test_two_threads_run_concurrently_and_agree(obstacle):
     results = [None, None]
 
     def work(i):
-        results[i] = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
+        results[i] = concord.clean(obstacle, resolution="thesis", detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
 
     threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    alone = concord.clean(obstacle, detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
+    alone = concord.clean(obstacle, resolution="thesis", detector="ue", epochs=20, seed=2, progress=False)[1].to_json()
     assert results[0] == results[1] == alone
 
 

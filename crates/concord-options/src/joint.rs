@@ -32,6 +32,7 @@ use concord_cluster::KdTree;
 use concord_data::{Dataset, Matrix};
 
 use crate::label::LabelReason;
+use crate::metrics::median;
 use crate::report::{BehaviourOption, Change, HistogramBin, OptionClass, ScoreStats, Stretch};
 use crate::{JointParams, OptionsError};
 
@@ -769,19 +770,6 @@ fn mean_of<'v>(rows: impl Iterator<Item = &'v [f64]>, width: usize) -> Vec<f64> 
         n += 1;
     }
     sum.iter().map(|s| s / n.max(1) as f64).collect()
-}
-
-fn median(mut values: Vec<f64>) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    values.sort_by(f64::total_cmp);
-    let m = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[m]
-    } else {
-        0.5 * (values[m - 1] + values[m])
-    }
 }
 
 #[cfg(test)]

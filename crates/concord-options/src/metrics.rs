@@ -584,7 +584,7 @@ fn movement(rule: &PairRule, action: &[f64]) -> f64 {
 }
 
 /// The median (mean of the middle two for an even count); `0` for none.
-fn median(mut values: Vec<f64>) -> f64 {
+pub(crate) fn median(mut values: Vec<f64>) -> f64 {
     if values.is_empty() {
         return 0.0;
     }
