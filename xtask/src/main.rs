@@ -4,14 +4,20 @@
 //! ```text
 //! cargo xtask bench [NAME...] [--out DIR] [--quick]
 //! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...]
+//! cargo xtask test
+//! cargo xtask fuzz [READER...] [--seconds S] [--runs N] [--seed S] [--out DIR]
 //! ```
+//!
+//! `cargo xtask test` runs every test, Rust and Python (see `test.rs`).
 //!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
 //! short summary. Figures are ratios measured within one run where a comparison is the
 //! point (tiled vs naive, parallel vs serial), plus absolute wall times for the record.
 
 mod bench;
+mod fuzz;
 mod reproduce;
+mod test;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,6 +43,10 @@ enum Command {
         /// Smaller sizes, for a smoke run.
         #[arg(long)]
         quick: bool,
+        /// Only this case of a benchmark with named cases (repeatable; `pipeline`: 1k, 30k,
+        /// 300k, 300k-38x24, 3M, iterative).
+        #[arg(long = "case", value_name = "CASE")]
+        cases: Vec<String>,
         /// List the benchmarks and exit.
         #[arg(long)]
         list: bool,
@@ -54,6 +64,26 @@ enum Command {
         #[arg(long, num_args = 1..)]
         only: Vec<String>,
     },
+    /// Every test: `cargo test --workspace`, then the Python package built with maturin
+    /// into a cached virtual environment and its pytest suite.
+    Test,
+    /// Mutation-fuzz the dataset readers (csv, json, npy, npz); fails on any crash or hang.
+    Fuzz {
+        /// Readers to fuzz (default: all).
+        readers: Vec<String>,
+        /// Seconds per reader.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// At most this many inputs per reader.
+        #[arg(long, default_value_t = u64::MAX)]
+        runs: u64,
+        /// Seed of the mutations.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Directory for fuzz.json and crashing inputs.
+        #[arg(long, default_value = "target/concord-fuzz")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -63,9 +93,19 @@ fn main() -> ExitCode {
             names,
             out,
             quick,
+            cases,
             list,
-        } => bench::run(&names, &out, quick, list),
+        } => bench::run(&names, &out, bench::Options { quick, cases }, list),
         Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
+        Command::Test => test::run(),
+        Command::Fuzz {
+            readers,
+            seconds,
+            runs,
+            seed,
+            out,
+        } => fuzz_budget(seconds, runs, seed)
+            .and_then(|budget| fuzz::run(&readers, &out, &budget, std::path::Path::new("."))),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -96,4 +136,15 @@ fn select<'a, T>(
             })
         })
         .collect()
+}
+
+fn fuzz_budget(seconds: f64, max_runs: u64, seed: u64) -> Result<fuzz::Budget, String> {
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(format!("--seconds {seconds}: expected a positive number"));
+    }
+    Ok(fuzz::Budget {
+        per_reader: std::time::Duration::from_secs_f64(seconds),
+        max_runs,
+        seed,
+    })
 }

@@ -2,14 +2,28 @@
 //!
 //! Writes `OUT` (format from its extension), `<stem>.changes.csv` (header
 //! `row,trajectory,dimension,old,new,cluster`; `row` is the input's 0-based data row) and
-//! `<stem>.report.json` (the library's `CorrectionReport`: `rows`, `detector`,
-//! `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`). Refuses to overwrite any
-//! existing file (the input above all) unless `--force`.
+//! `<stem>.report.json` (`concord::schema::Report`, versioned by its `schema_version`:
+//! `rows`, `detector`, `mean_nn_distance`, `eps`, `channels`, `classes`, `changes`,
+//! `stretches` and the whole `config` that reproduces it, plus `resolve` and
+//! `episode_conflicts` as below, and `output_set`: the size and SHA-256 of the data and the
+//! change log, which `concord verify OUT` checks). The three are one output set
+//! (`output.rs`): every path is checked before any work, none of them is replaced without
+//! `--force`, and a reader never sees data next to another run's change log.
+//!
+//! `--resolve` chooses what happens to the losing side of each conflict (the library's
+//! `Strategy`): `relabel` (default) rewrites it to the winning option; `drop-segments`
+//! removes the losing stretches' rows (a stretch in the middle of a trajectory splits it, the
+//! part after the gap getting a new trajectory id); `drop-episodes` removes every episode with
+//! a losing stretch and prints the list as LeRobot's `lerobot-edit-dataset --operation.type
+//! delete_episodes --operation.episode_indices "[...]"` takes it. The changes CSV always lists
+//! the relabel's changes; under a drop, OUT holds the kept rows only.
 //!
 //! When `OUT` has the input's format it is a drop-in replacement of the input: every column
 //! (or `.npz` array) in the input's order, with its names, text columns and columns that
 //! are neither state nor action carried through, and only changed action cells rewritten.
-//! Another extension converts (a `.csv` input cleaned to `.json`, say).
+//! A LeRobot dataset is always cleaned into a dataset directory `OUT`, and a robomimic or
+//! Minari file into an HDF5 file or a converted one. Another extension converts (a `.csv`
+//! input cleaned to `.json`, say).
 //!
 //! # `concord clean --json`
 //!
@@ -22,25 +36,26 @@
 //! | `classes` | integer | option classes found |
 //! | `changed_per_dimension` | array of `[name, count]` | values changed per action column |
 //! | `metric_radius` | number | radius of the opposing-pair metric on normalised states |
-//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `overcorrected`, `success` |
+//! | `before_after` | object | `dimensions` (per action column: `name`, `pairs_before`, `conflict_set`, `remaining`, `diverging_left`, `changed`, `overcorrected`), `conflict_set`, `remaining`, `diverging_left`, `overcorrected`, `invented`, `stalled`, `invented_rows`, `stalled_rows`, `scales` (`near`, `tolerance`, `still_below`), `success` (the library's `correction_outcome`, or `dropping_outcome` under a drop) |
+//! | `resolve` | object | `strategy`, `rows_kept`, `dropped_rows`, `dropped_episodes` (trajectory ids), `lerobot_episode_indices` (e.g. `"[3, 8]"`), `splits` (`trajectory`, `new_trajectory`, `first_step`) |
+//! | `episode_conflicts` | array | per pair of conflicting episodes of the input: `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions` (the library's `episode_conflicts`) |
 //! | `passes` | array of numbers | seconds per pass with `--iterative` (else empty) |
 
-use std::collections::HashMap;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use concord_data::io::{Format, ensure_not_input, write_like_input, write_with};
-use concord_data::{Dataset, progress::Progress};
+use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind, Selection};
+use concord_data::Dataset;
+use concord_data::io::{Format, create_like_input, encode};
 use concord_options::{
-    CorrectionReport, Detector, IterativeCleaner, LabelSelector, OptionClassConfig, OptionsError,
-    Outcome, PairRule, Replacement, Threshold, correction_outcome, mean_step_length,
-    option_classes,
+    CorrectionReport, EpisodeConflict, OptionsError, Outcome, PairRule, Split, Strategy,
+    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
+    mean_step_length, resolve,
 };
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::uncertainty::training;
+use crate::output::{Manifest, OutputSet, sibling};
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -65,6 +80,27 @@ pub enum ReplacementArg {
     Single,
 }
 
+/// What happens to the losing side of a conflict, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolveArg {
+    /// Rewrite it to the winning option.
+    Relabel,
+    /// Remove its stretches' rows (trajectories truncated or split).
+    DropSegments,
+    /// Remove its whole episodes.
+    DropEpisodes,
+}
+
+/// The resolution algorithm, by command-line name.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ResolutionArg {
+    /// Joint, trajectory-coherent, range-free: one demonstrated behaviour per conflict
+    /// region (docs/options.md). Ignores the thesis-only flags.
+    Joint,
+    /// The thesis' rule (SPEC §7): --detector, --threshold, --mf, --select, --replacement.
+    Thesis,
+}
+
 /// The label selector, by command-line name.
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum SelectArg {
@@ -85,14 +121,17 @@ pub struct CleanArgs {
     /// `<OUT stem>.changes.csv` and `<OUT stem>.report.json` beside it.
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// How rows are scored.
+    /// The resolution algorithm.
+    #[arg(long, value_enum, default_value = "joint")]
+    resolution: ResolutionArg,
+    /// How rows are scored (--resolution thesis).
     #[arg(long, value_enum, default_value = "ue")]
     detector: DetectorArg,
     /// Threshold on normalised scores in [0, 1], or 'auto' (Otsu).
     #[arg(long, default_value = "auto")]
     threshold: String,
     /// DBSCAN radius multiplier: eps = mean nearest-neighbour distance * mf.
-    #[arg(long, default_value_t = OptionClassConfig::default().mf)]
+    #[arg(long, default_value_t = CleanParams::default().mf)]
     mf: f64,
     /// How each class's label is chosen.
     #[arg(long, value_enum, default_value = "kde")]
@@ -101,10 +140,13 @@ pub struct CleanArgs {
     /// actions: a split class's cut is a band where the rounded action is 0.
     #[arg(long, value_enum, default_value = "split")]
     replacement: ReplacementArg,
+    /// What happens to the losing side of each conflict.
+    #[arg(long, value_enum, default_value = "relabel")]
+    resolve: ResolveArg,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Epochs of the detector network (per stage); default: 500 and at least 4000 steps.
+    /// Epochs of the detector network (per stage); default: 500, at least 4,000 and at most 20,000 steps; given, exactly that many epochs.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: Option<u32>,
     /// Feed the trajectories one at a time, re-running on the aggregate after each (as the
@@ -139,40 +181,66 @@ struct Summary<'a> {
     metric_radius: f64,
     before_after: &'a Outcome,
     passes: Vec<f64>,
+    resolve: ResolveSummary<'a>,
+    episode_conflicts: &'a [EpisodeConflict],
+}
+
+#[derive(Serialize)]
+struct ResolveSummary<'a> {
+    strategy: Strategy,
+    rows_kept: usize,
+    dropped_rows: usize,
+    dropped_episodes: &'a [u32],
+    lerobot_episode_indices: String,
+    splits: &'a [Split],
 }
 
 /// Runs the command.
-pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
-    let data = args.data.read()?;
-    let config = config(args)?;
+pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
+    let cleaner = cleaner(args)?;
+    let output = Output::of(args)?;
     let changes_path = sibling(&args.output, "changes.csv");
     let report_path = sibling(&args.output, "report.json");
-    for out in [&args.output, &changes_path, &report_path] {
-        ensure_not_input(out, &[&args.data.file], args.force)?;
-        if out.exists() && !args.force {
-            return Err(CliError::Usage(format!(
-                "{}: already exists; pass --force to overwrite it",
-                out.display()
-            )));
-        }
-    }
+    let mut pending = OutputSet::new(args.force)
+        .file(&args.output)
+        .file(&changes_path)
+        .seal(&report_path)
+        .prepare(&[&args.data.file])?;
+    let data = args.data.read()?;
     let rule = metric_rule(args, &data)?;
-    let bar = progress::for_terminal(quiet);
-    let (cleaned, passes) = if args.iterative {
-        iterate(&data, config, bar.as_ref())?
+    let bar = progress::reporter(when);
+    let cleaned = if args.iterative {
+        cleaner.clean_iteratively(&data, bar.as_ref())?
     } else {
-        (
-            option_classes(&data, &config, bar.as_ref()).map_err(options_error)?,
-            Vec::new(),
-        )
+        cleaner.clean_reporting(&data, bar.as_ref())?
     };
-    let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(options_error)?;
+    let strategy = match args.resolve {
+        ResolveArg::Relabel => Strategy::Relabel,
+        ResolveArg::DropSegments => Strategy::DropSegments,
+        ResolveArg::DropEpisodes => Strategy::DropEpisodes,
+    };
+    let resolved = resolve(&data, &cleaned, strategy).map_err(options_error)?;
+    let outcome = match strategy {
+        Strategy::Relabel => correction_outcome(&data, &cleaned.data, &rule),
+        _ => dropping_outcome(&data, &resolved.dropped_rows, &rule),
+    }
+    .map_err(options_error)?;
+    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
+    let resolve_summary = ResolveSummary {
+        strategy,
+        rows_kept: resolved.data.len(),
+        dropped_rows: resolved.dropped_rows.len(),
+        dropped_episodes: &resolved.dropped_episodes,
+        lerobot_episode_indices: lerobot_episode_indices(&resolved.dropped_episodes),
+        splits: &resolved.splits,
+    };
+    let report_json = report_with(&cleaned.report_view(), &resolve_summary, &episodes)?;
 
-    write_cleaned(args, &cleaned.data)?;
-    write_with(&changes_path, |out| cleaned.report.write_changes_csv(out))?;
-    write_with(&report_path, |out| {
-        out.write_all(cleaned.report.to_json().as_bytes())
+    pending.stage_path(&args.output, |target| {
+        write_cleaned(args, &output, target, &resolved.data)
     })?;
+    pending.stage_file(&changes_path, |out| cleaned.write_changes_csv(out))?;
+    pending.commit(|manifest| sealed_report(report_json, manifest))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -184,120 +252,97 @@ pub fn run(args: &CleanArgs, quiet: bool) -> Result<(), CliError> {
         changed_per_dimension: changed_per_dimension(&data, &cleaned.report),
         metric_radius: rule.radius,
         before_after: &outcome,
-        passes,
+        passes: cleaned.passes.iter().map(|d| d.as_secs_f64()).collect(),
+        resolve: resolve_summary,
+        episode_conflicts: &episodes,
     };
     print_report(args.json, &summary, print_text)
 }
 
-/// Writes the cleaned dataset: in the input's own layout when the output has the input's
-/// format (every input column kept, only action cells changed), else in the output's format.
-fn write_cleaned(args: &CleanArgs, cleaned: &Dataset) -> Result<(), CliError> {
-    let input = &args.data.file;
-    let input_format = Format::of(input).ok();
-    // A LeRobot dataset is cleaned into a directory, which does not exist yet.
-    let same_format = input_format == Some(Format::LeRobot)
-        || input_format.is_some_and(|f| Format::of(&args.output).ok() == Some(f));
-    if same_format {
-        write_like_input(input, &args.data.read_options()?, &args.output, cleaned)?;
-    } else {
-        concord_data::io::write(&args.output, cleaned)?;
+/// What `clean -o OUT` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Output {
+    /// A drop-in replacement of the input in its own layout (every input column kept, only
+    /// action cells changed): when `OUT` has the input's format, and always for a LeRobot
+    /// dataset (cleaned into a new dataset directory).
+    LikeInput,
+    /// The dataset converted to `OUT`'s format.
+    Convert(Format),
+}
+
+impl Output {
+    /// Decided before any work, so that an output Concord cannot write fails at once.
+    fn of(args: &CleanArgs) -> Result<Self, CliError> {
+        let input = Format::of(&args.data.file)?;
+        if input == Format::LeRobot {
+            return Ok(Self::LikeInput);
+        }
+        match Format::of(&args.output)? {
+            f if f == input => Ok(Self::LikeInput),
+            f @ (Format::LeRobot | Format::Hdf5) => Err(CliError::Usage(format!(
+                "-o {}: a {f:?} output is written back from an input of the same format; \
+                 clean to .csv, .json, .npy or .npz instead",
+                args.output.display()
+            ))),
+            f => Ok(Self::Convert(f)),
+        }
+    }
+}
+
+/// Creates the cleaned dataset at `target` (the output set's temporary for `-o`).
+fn write_cleaned(
+    args: &CleanArgs,
+    output: &Output,
+    target: &std::path::Path,
+    cleaned: &Dataset,
+) -> Result<(), CliError> {
+    match *output {
+        Output::LikeInput => {
+            create_like_input(&args.data.file, &args.data.read_options()?, target, cleaned)?
+        }
+        Output::Convert(format) => {
+            concord_data::io::create_with(target, |out| encode(out, format, cleaned))?
+        }
     }
     Ok(())
 }
 
-fn config(args: &CleanArgs) -> Result<OptionClassConfig, CliError> {
-    let training = training(args.epochs, args.seed);
+fn cleaner(args: &CleanArgs) -> Result<Cleaner, CliError> {
     let threshold = match args.threshold.as_str() {
-        "auto" => Threshold::Auto,
-        t => Threshold::Fixed(t.parse().map_err(|_| {
+        "auto" => None,
+        t => Some(t.parse().map_err(|_| {
             CliError::Usage(format!(
                 "--threshold {t}: expected a number in [0, 1] or 'auto'"
             ))
         })?),
     };
-    let config = OptionClassConfig {
+    let params = CleanParams {
+        resolution: match args.resolution {
+            ResolutionArg::Joint => ResolutionKind::Joint,
+            ResolutionArg::Thesis => ResolutionKind::Thesis,
+        },
         detector: match args.detector {
-            DetectorArg::Ue => Detector::SplitNet(training),
-            DetectorArg::Cva => Detector::CvaMax { sigma: 0.05 },
-            DetectorArg::Consensus => Detector::Consensus { training, seeds: 5 },
-            DetectorArg::Classifier => Detector::Classifier(training),
+            DetectorArg::Ue => DetectorKind::Ue,
+            DetectorArg::Cva => DetectorKind::Cva,
+            DetectorArg::Consensus => DetectorKind::Consensus,
+            DetectorArg::Classifier => DetectorKind::Classifier,
         },
         threshold,
         mf: args.mf,
-        selector: match args.select {
-            SelectArg::Greedy => LabelSelector::Greedy,
-            SelectArg::Proportional => LabelSelector::Proportional,
-            SelectArg::Kde => LabelSelector::default(),
+        select: match args.select {
+            SelectArg::Greedy => Selection::Greedy,
+            SelectArg::Proportional => Selection::Proportional,
+            SelectArg::Kde => Selection::Kde,
         },
         replacement: match args.replacement {
-            ReplacementArg::Split => Replacement::Split,
-            ReplacementArg::Single => Replacement::Single,
+            ReplacementArg::Split => ReplacementKind::Split,
+            ReplacementArg::Single => ReplacementKind::Single,
         },
         seed: args.seed,
-        ..OptionClassConfig::default()
+        epochs: args.epochs,
+        ..CleanParams::default()
     };
-    config.validate().map_err(options_error)?;
-    Ok(config)
-}
-
-fn iterate(
-    data: &Dataset,
-    config: OptionClassConfig,
-    bar: &dyn Progress,
-) -> Result<(concord_options::Cleaned, Vec<f64>), CliError> {
-    let mut cleaner = IterativeCleaner::new(config).map_err(options_error)?;
-    let mut times = Vec::new();
-    let mut last = None;
-    for trajectory in data.split_by_trajectory() {
-        let pass = cleaner
-            .add_trajectory(&trajectory, bar)
-            .map_err(options_error)?;
-        times.push(pass.elapsed.as_secs_f64());
-        last = Some(pass.cleaned);
-    }
-    // A dataset has at least one row, so at least one trajectory.
-    let last = last.expect("at least one trajectory");
-    // The aggregate is in trajectory order; map its rows back to the file's order. Original
-    // row numbers are unique in a dataset read from a file.
-    let position: HashMap<usize, usize> = data
-        .original_row()
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| (r, i))
-        .collect();
-    let moved: Vec<usize> = last
-        .data
-        .original_row()
-        .iter()
-        .map(|r| position[r])
-        .collect();
-    let mut actions = data.actions().clone();
-    for (i, &to) in moved.iter().enumerate() {
-        actions
-            .row_mut(to)
-            .copy_from_slice(last.data.actions().row(i));
-    }
-    let mut report = last.report;
-    for change in &mut report.changes {
-        change.row = position[&change.original_row];
-    }
-    for class in &mut report.classes {
-        class.rows = class.original_rows.iter().map(|r| position[r]).collect();
-    }
-    Ok((
-        concord_options::Cleaned {
-            data: data.with_actions(actions)?,
-            report,
-            scores: last.scores.reordered(&moved).map_err(options_error)?,
-            selected: last
-                .selected
-                .iter()
-                .map(|s| s.reordered(&moved))
-                .collect::<Result<_, _>>()
-                .map_err(options_error)?,
-        },
-        times,
-    ))
+    Ok(params.check().map_err(concord::Error::from)?)
 }
 
 fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
@@ -326,12 +371,47 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
             )));
         }
         Some(r) => r,
-        None => {
-            let step = mean_step_length(data).map_err(options_error)?;
-            if step > 0.0 { 1.5 * step } else { 0.05 }
-        }
+        None => default_radius(data)?,
     };
     Ok(PairRule::new(radius, velocity))
+}
+
+/// The metric's default radius: 1.5 x the data's mean step length (0.05 without steps).
+pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
+    let step = mean_step_length(data).map_err(options_error)?;
+    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
+}
+
+/// The library's report JSON with the strategy's result and the episode table added.
+fn report_with(
+    report: &concord::schema::Report,
+    resolve: &ResolveSummary<'_>,
+    episodes: &[EpisodeConflict],
+) -> Result<serde_json::Value, CliError> {
+    let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
+    let mut value = serde_json::to_value(report).map_err(failed)?;
+    if let Some(object) = value.as_object_mut() {
+        object.insert(
+            "resolve".into(),
+            serde_json::to_value(resolve).map_err(failed)?,
+        );
+        object.insert(
+            "episode_conflicts".into(),
+            serde_json::to_value(episodes).map_err(failed)?,
+        );
+    }
+    Ok(value)
+}
+
+/// The report as written: `report` with the output set's manifest added as `output_set`
+/// (what `concord verify` checks the data and change log against).
+fn sealed_report(mut report: serde_json::Value, manifest: &Manifest) -> String {
+    if let Some(object) = report.as_object_mut() {
+        // A Manifest is plain strings and integers: it always serialises.
+        let manifest = serde_json::to_value(manifest).expect("manifest serialises");
+        object.insert("output_set".into(), manifest);
+    }
+    serde_json::to_string_pretty(&report).expect("a JSON value serialises") + "\n"
 }
 
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
@@ -340,15 +420,6 @@ fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(Stri
         .enumerate()
         .map(|(k, name)| (name.clone(), report.changed_in(k)))
         .collect()
-}
-
-/// `dir/stem.<suffix>` for `dir/stem.ext`.
-fn sibling(output: &Path, suffix: &str) -> PathBuf {
-    let stem = output
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    output.with_file_name(format!("{stem}.{suffix}"))
 }
 
 pub(crate) fn options_error(e: OptionsError) -> CliError {
@@ -374,6 +445,19 @@ fn print_text(s: &Summary<'_>) {
             d.name, d.pairs_before, d.remaining, d.conflict_set, d.overcorrected
         );
     }
+    let o = s.before_after;
+    println!(
+        "rewritten rows: {} invented (no demonstrator did that near the state), {} stalled; {}",
+        o.invented,
+        o.stalled,
+        if o.success {
+            "resolved"
+        } else {
+            "NOT resolved"
+        }
+    );
+    print_resolve(&s.resolve);
+    print_episode_conflicts(s.episode_conflicts);
     if !s.passes.is_empty() {
         let total: f64 = s.passes.iter().sum();
         println!(
@@ -384,4 +468,51 @@ fn print_text(s: &Summary<'_>) {
         );
     }
     println!("wrote {}, {}, {}", s.output, s.changes_csv, s.report_json);
+}
+
+fn print_resolve(r: &ResolveSummary<'_>) {
+    match r.strategy {
+        Strategy::Relabel => {}
+        Strategy::DropSegments => println!(
+            "drop-segments: {} rows dropped, {} kept, {} trajectories split",
+            r.dropped_rows,
+            r.rows_kept,
+            r.splits.len()
+        ),
+        Strategy::DropEpisodes => {
+            println!(
+                "drop-episodes: {} episodes ({} rows) dropped, {} rows kept; in LeRobot:",
+                r.dropped_episodes.len(),
+                r.dropped_rows,
+                r.rows_kept
+            );
+            println!(
+                "  lerobot-edit-dataset --repo-id REPO_ID --operation.type delete_episodes --operation.episode_indices \"{}\"",
+                r.lerobot_episode_indices
+            );
+        }
+    }
+}
+
+/// The most conflicting pairs of episodes (all of them are in the JSON).
+pub(crate) fn print_episode_conflicts(table: &[EpisodeConflict]) {
+    const SHOWN: usize = 10;
+    if table.is_empty() {
+        println!("no two episodes conflict");
+        return;
+    }
+    println!("episodes in conflict (opposing pairs; share of the two episodes' rows):");
+    for c in table.iter().take(SHOWN) {
+        println!(
+            "  {:>6} vs {:<6} {:>6} pairs  {:>5.1}%  {}",
+            c.episode,
+            c.other,
+            c.pairs,
+            100.0 * c.share,
+            c.dimensions.join(",")
+        );
+    }
+    if table.len() > SHOWN {
+        println!("  ... and {} more pairs of episodes", table.len() - SHOWN);
+    }
 }

@@ -5,7 +5,8 @@
 //! columns, weighed by `exp(-delta^2 / (2 sigma^2))`) and their actions differ. The text
 //! output lists, per action column, the matrix mean (the thesis' dataset-level figure), the
 //! largest per-row conflict, and the most conflicting pairs with their rows (0-based data
-//! rows of the input file) and trajectories.
+//! rows of the input file) and trajectories, then which episodes conflict with which and how
+//! strongly (opposing actions at nearby states, as `concord clean` reports them).
 //!
 //! # `concord conflict --json`
 //!
@@ -23,6 +24,7 @@
 //! | `evaluated_pairs` | integer | unordered pairs computed: `M (M - 1) / 2` when exact |
 //! | `dimensions` | array | one object per action column, in column order (below) |
 //! | `joint` | object or null | the same object for the joint measure (`--joint`), else `null` |
+//! | `episode_conflicts` | array | which episodes conflict with which: per pair of trajectories with opposing actions (opposite signs, both of magnitude >= 0.5) at states within 1.5 mean step lengths, `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions`, most pairs first (the library's `episode_conflicts`, as in `concord clean`) |
 //!
 //! Each dimension object:
 //!
@@ -42,9 +44,11 @@ use concord_conflict::{
     ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Normalisation, Sigma,
     Tolerance, conflict_report,
 };
+use concord_options::{EpisodeConflict, PairRule, episode_conflicts};
 use serde::Serialize;
 
 use crate::args::DataArgs;
+use crate::clean::{default_radius, options_error, print_episode_conflicts};
 use crate::{CliError, print_report, progress};
 
 /// Arguments of `concord conflict`.
@@ -81,6 +85,7 @@ struct Output<'a> {
     evaluated_pairs: u64,
     dimensions: Vec<Dimension<'a>>,
     joint: Option<Dimension<'a>>,
+    episode_conflicts: Vec<EpisodeConflict>,
 }
 
 #[derive(Serialize)]
@@ -99,12 +104,19 @@ impl<'a> Dimension<'a> {
     }
 }
 
-/// Runs the command; `quiet` turns the progress bar off.
-pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
+/// Runs the command; `when` says whether to report progress.
+pub fn run(args: &ConflictArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
     let config = config(args, &data).map_err(usage)?;
-    let progress = progress::for_terminal(quiet);
+    if when != progress::When::Never
+        && let Some(note) = work_note(&data, &config)
+    {
+        eprintln!("concord: note: {note}");
+    }
+    let progress = progress::reporter(when);
     let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
+    let rule = PairRule::new(default_radius(&data)?, vec![None; data.action_dim()]);
+    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
     let output = Output {
         file: args.data.file.display().to_string(),
         sigma: report.sigma.get(),
@@ -120,6 +132,7 @@ pub fn run(args: &ConflictArgs, quiet: bool) -> Result<(), CliError> {
         evaluated_pairs: report.evaluated_pairs,
         dimensions: report.dimensions.iter().map(Dimension::new).collect(),
         joint: report.joint.as_ref().map(Dimension::new),
+        episode_conflicts: episodes,
     };
     print_report(args.json, &output, print_text)
 }
@@ -143,6 +156,29 @@ fn config(
         mode,
         normalisation: Normalisation::action_space(data)?,
         ..ConflictConfig::default()
+    })
+}
+
+/// Above this many pair-dimensions, exact mode says how much work it is about to do.
+const LARGE_WORK: f64 = 1e10;
+
+/// A warning for exact runs over very many pairs, with the scalable alternative.
+fn work_note(data: &concord_data::Dataset, config: &ConflictConfig) -> Option<String> {
+    if config.mode != Mode::Exact {
+        return None;
+    }
+    let rows = data.len() as f64;
+    let pairs = rows * (rows - 1.0) / 2.0;
+    let dims = data.action_dim() + usize::from(config.joint);
+    let work = pairs * dims as f64;
+    (work > LARGE_WORK).then(|| {
+        format!(
+            "exact mode compares all {pairs:.2e} pairs of {} rows in {dims} action \
+             dimension(s) ({work:.1e} pair-dimensions, quadratic in the rows): this can take \
+             a long time; --pruned 1e-3 compares only pairs whose state weight is at least \
+             1e-3, with error bounds",
+            data.len()
+        )
     })
 }
 
@@ -194,6 +230,8 @@ fn print_text(out: &Output<'_>) {
         println!();
         print_pairs(&d.conflict.name, &d.conflict.top_pairs);
     }
+    println!();
+    print_episode_conflicts(&out.episode_conflicts);
 }
 
 fn print_pairs(name: &str, pairs: &[ConflictPair]) {

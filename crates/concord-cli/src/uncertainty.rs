@@ -9,7 +9,8 @@
 //! is high where demonstrations contradict each other. `anchored`, `dropout` and `ensemble`
 //! measure epistemic uncertainty (high away from the data), which does not see conflicts.
 //! `--epochs E` trains exactly `E` epochs (per stage for `split`); without it the library
-//! default runs 500 epochs and at least 4000 optimiser steps, so that small files converge.
+//! default runs 500 epochs, at least 4,000 and at most 20,000 optimiser steps (per stage),
+//! so that small files converge and large ones cost what 2,560 rows cost.
 //! The text output lists, per action dimension, variance statistics and the `K` rows with
 //! the highest variance (their original row, trajectory and step).
 //!
@@ -31,8 +32,7 @@
 
 use clap::Args;
 use concord_data::Dataset;
-use concord_data::progress::Progress;
-use concord_uncertainty::{Method, Prediction, Training, UncertaintyError};
+use concord_uncertainty::{Method, Prediction};
 use serde::Serialize;
 
 use crate::args::DataArgs;
@@ -47,7 +47,7 @@ pub struct UncertaintyArgs {
     /// (epistemic).
     #[arg(long, value_parser = parse_method)]
     method: Method,
-    /// Training epochs (per stage for split); default: 500 and at least 4000 steps.
+    /// Training epochs (per stage for split); default: 500, at least 4,000 and at most 20,000 steps; given, exactly that many epochs.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     epochs: Option<u32>,
     /// Seed of every random draw; the same seed gives the same output.
@@ -97,16 +97,16 @@ struct Row {
 }
 
 /// Runs the command.
-pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
+pub fn run(args: &UncertaintyArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
-    let bar = progress::for_terminal(quiet);
-    let (estimator, prediction) = fit_predict(
+    let bar = progress::reporter(when);
+    let (estimator, prediction) = concord::fit_predict(
         args.method,
-        training(args.epochs, args.seed),
+        concord::training(args.epochs, args.seed),
         &data,
-        &args.data,
         bar.as_ref(),
-    )?;
+    )
+    .map_err(|e| model_error(&args.data, e))?;
     let report = Report {
         file: args.data.file.display().to_string(),
         method: args.method.as_str(),
@@ -122,47 +122,13 @@ pub fn run(args: &UncertaintyArgs, quiet: bool) -> Result<(), CliError> {
     print_report(args.json, &report, |r| print_text(r, &data, args.top))
 }
 
-/// The schedule of `--epochs E --seed S`: exactly `E` epochs (per stage), or the library
-/// default.
-pub(crate) fn training(epochs: Option<u32>, seed: u64) -> Training {
-    let mut training = Training {
-        seed,
-        ..Training::default()
-    };
-    if let Some(e) = epochs {
-        training.epochs = e as usize;
-        training.min_steps = 0;
-    }
-    training
-}
-
-/// Trains `method` on `data` (read from `source`) and predicts its rows: the estimator's
-/// name and the prediction.
-pub(crate) fn fit_predict(
-    method: Method,
-    training: Training,
-    data: &Dataset,
-    source: &DataArgs,
-    progress: &dyn Progress,
-) -> Result<(&'static str, Prediction), CliError> {
-    let mut estimator = method.estimator(training);
-    estimator
-        .fit(data.states(), data.actions(), progress)
-        .map_err(|e| model_error(source, e))?;
-    let prediction = estimator
-        .predict(data.states())
-        .map_err(|e| model_error(source, e))?;
-    Ok((estimator.name(), prediction))
-}
-
 /// Bad data or settings are input errors (exit 2); a failed training is not.
-fn model_error(data: &DataArgs, e: UncertaintyError) -> CliError {
+fn model_error(data: &DataArgs, e: concord::Error) -> CliError {
     let message = format!("{}: {e}", data.file.display());
-    match e {
-        UncertaintyError::Shape(_)
-        | UncertaintyError::NonFinite { .. }
-        | UncertaintyError::Config(_) => CliError::Usage(message),
-        _ => CliError::Output(message),
+    if e.is_input() {
+        CliError::Usage(message)
+    } else {
+        CliError::Output(message)
     }
 }
 

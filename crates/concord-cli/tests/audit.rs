@@ -251,7 +251,14 @@ fn bad_input_exits_with_code_2_and_one_line_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report");
     let bad = common::fixtures().join("bad").join("ragged.csv");
-    let (code, _, stderr) = audit(&bad, &report);
+    // Without the fixture's settings: their columns are not this file's.
+    let (code, _, stderr) = run(&[
+        "audit".as_ref(),
+        bad.as_os_str(),
+        "--report".as_ref(),
+        report.as_os_str(),
+        "--quiet".as_ref(),
+    ]);
     assert_eq!(code, Some(2), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(

@@ -38,12 +38,32 @@ pub fn write_with(
     Ok(())
 }
 
-/// Builds a directory output through `fill` in a temporary sibling directory, then renames
-/// it to `path` (replacing an existing directory there only after the new one is complete).
-/// A failed build leaves `path` as it was and removes the partial copy.
-pub fn write_dir(
+/// Creates the new file `path` (it must not exist) and writes it through `fill`, flushed and
+/// fsynced. Not atomic on its own: for a path that is itself a temporary (of
+/// [`replace_with`], or of a caller's staging such as the CLI's output sets).
+pub fn create_with(
     path: &Path,
-    fill: impl FnOnce(&Path) -> Result<(), DataError>,
+    fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
+) -> Result<(), DataError> {
+    let fail = |source| DataError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = File::create_new(path).map_err(fail)?;
+    let mut out = BufWriter::new(&file);
+    fill(&mut out).map_err(fail)?;
+    out.flush().map_err(fail)?;
+    drop(out);
+    file.sync_all().map_err(fail)
+}
+
+/// Builds `path` — a file or a directory — through `create`, which makes it at a temporary
+/// path beside `path` (in a fresh staging directory), then renames it over `path`; an
+/// existing directory there is replaced only once the new one is complete. A failed build
+/// leaves `path` as it was and removes the partial copy.
+pub fn replace_with(
+    path: &Path,
+    create: impl FnOnce(&Path) -> Result<(), DataError>,
 ) -> Result<(), DataError> {
     let fail = |source| DataError::Write {
         path: path.to_path_buf(),
@@ -58,26 +78,25 @@ pub fn write_dir(
         .suffix(".tmp")
         .tempdir_in(parent)
         .map_err(fail)?;
-    fill(staging.path())?;
+    let built = staging.path().join("new");
+    create(&built)?;
+    if built.is_file()
+        && let Some(permissions) = final_permissions(path)
+    {
+        std::fs::set_permissions(&built, permissions).map_err(fail)?;
+    }
     if path.is_dir() {
         // Move the old directory aside first, so that the rename below cannot fail on a
-        // non-empty target, and delete it only once the new one is in place.
-        let old = tempfile::Builder::new()
-            .prefix(".concord-old-")
-            .tempdir_in(parent)
-            .map_err(fail)?;
-        let aside = old.path().join("previous");
+        // non-empty target; it goes with `staging` once the new one is in place.
+        let aside = staging.path().join("previous");
         std::fs::rename(path, &aside).map_err(fail)?;
-        if let Err(e) = std::fs::rename(staging.path(), path) {
-            // Put the old directory back; the new one is dropped with `staging`.
+        if let Err(e) = std::fs::rename(&built, path) {
             let _ = std::fs::rename(&aside, path);
             return Err(fail(e));
         }
     } else {
-        std::fs::rename(staging.path(), path).map_err(fail)?;
+        std::fs::rename(&built, path).map_err(fail)?;
     }
-    // The staging directory now is `path`; keep it from being removed on drop.
-    let _ = staging.keep();
     Ok(())
 }
 

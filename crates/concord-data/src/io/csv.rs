@@ -30,10 +30,20 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
         .iter()
         .map(str::to_owned)
         .collect();
-    if header.iter().all(String::is_empty) {
+    if header.len() == 1 && header[0].is_empty() {
         return Err(DataError::Empty {
             path: path.to_path_buf(),
         });
+    }
+    if let Some(j) = header.iter().position(String::is_empty) {
+        return Err(super::format_error(
+            path,
+            format!(
+                "line 1, column {}: the column has no name (every column needs one; a \
+                 pandas index? write the file with index=False)",
+                j + 1
+            ),
+        ));
     }
     let mut record = ByteRecord::new();
     if !reader
@@ -44,6 +54,7 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
             path: path.to_path_buf(),
         });
     }
+    check_width(path, &record, header.len(), 2)?;
     // The first data row decides which columns hold numbers; text columns (notes, task
     // strings) have no role by default and are carried through to a drop-in output.
     let numeric: Vec<bool> = (0..header.len())
@@ -58,20 +69,22 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
     let levels = select::overrides(path, options, &action_names)?;
     let mut groups = GroupLabels::default();
 
+    // Every selected cell is stored as 8 bytes (trajectory, step and group as 4).
+    let bytes_per_row = 8 * (layout.states.len() + layout.actions.len()) as u64
+        + 4 * u64::from(layout.trajectory.is_some())
+        + 4 * u64::from(layout.step.is_some())
+        + 4 * u64::from(layout.group.is_some());
+
     let mut rows = Rows::default();
     rows.reserve(&layout, file_len, record.as_slice().len() + record.len());
     loop {
         let line = record
             .position()
             .map_or(rows.count as u64 + 2, |p| p.line());
-        if record.len() != header.len() {
-            return Err(DataError::Ragged {
-                path: path.to_path_buf(),
-                line,
-                expected: header.len(),
-                found: record.len(),
-            });
-        }
+        check_width(path, &record, header.len(), line)?;
+        options
+            .limits
+            .check(path, (rows.count as u64 + 1).saturating_mul(bytes_per_row))?;
         let cell = |j: usize| CellRef::File {
             path: path.to_path_buf(),
             line,
@@ -150,6 +163,24 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
     Ok(select::loaded(data, layout))
 }
 
+/// Refuses a record whose field count is not the header's.
+fn check_width(
+    path: &Path,
+    record: &ByteRecord,
+    expected: usize,
+    fallback_line: u64,
+) -> Result<(), DataError> {
+    if record.len() == expected {
+        return Ok(());
+    }
+    Err(DataError::Ragged {
+        path: path.to_path_buf(),
+        line: record.position().map_or(fallback_line, |p| p.line()),
+        expected,
+        found: record.len(),
+    })
+}
+
 /// Ids of a text group column (task names), by first appearance.
 #[derive(Default)]
 struct GroupLabels(HashMap<Vec<u8>, u32>);
@@ -178,12 +209,20 @@ struct Rows {
 
 impl Rows {
     /// Reserves for the row count the file size suggests, so that a large file is read
-    /// without the buffers doubling past the data's size.
+    /// without the buffers doubling past the data's size. Never more than the file can
+    /// hold: every cell takes at least two bytes (a digit and a separator).
     fn reserve(&mut self, layout: &Layout, file_len: u64, first_record_bytes: usize) {
-        let estimate = (file_len / first_record_bytes.max(1) as u64) as usize;
-        let rows = estimate + estimate / 16 + 16;
-        self.states.reserve(rows * layout.states.len());
-        self.actions.reserve(rows * layout.actions.len());
+        let estimate = file_len / first_record_bytes.max(1) as u64;
+        let rows = estimate.saturating_add(estimate / 16 + 16);
+        let most_cells = usize::try_from(file_len / 2 + 16).unwrap_or(usize::MAX);
+        let cells = |cols: usize| {
+            usize::try_from(rows.saturating_mul(cols as u64))
+                .unwrap_or(usize::MAX)
+                .min(most_cells)
+        };
+        let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(most_cells);
+        self.states.reserve(cells(layout.states.len()));
+        self.actions.reserve(cells(layout.actions.len()));
         if layout.trajectory.is_some() {
             self.trajectory.reserve(rows);
         }
@@ -216,8 +255,8 @@ impl Rows {
 fn csv_error(path: &Path, e: ::csv::Error) -> DataError {
     let line = e.position().map(|p| p.line());
     let message = match line {
-        Some(line) => format!("line {line}: {e}"),
-        None => e.to_string(),
+        Some(line) => format!("line {line}: {}", super::one_line(&e.to_string())),
+        None => super::one_line(&e.to_string()),
     };
     match e.into_kind() {
         ::csv::ErrorKind::Io(source) => DataError::Read {

@@ -15,26 +15,43 @@ use ::csv::{ByteRecord, ReaderBuilder};
 use zip::ZipArchive;
 
 use super::npy::{self, Array};
-use super::{Format, ReadOptions, format_error, read_error, write_with};
+use super::{Format, ReadOptions, create_with, format_error, read_error, replace_with};
 use crate::{DataError, Dataset, Matrix};
 
-/// Writes `data`, read from `input` with `options`, to `output` in the input's own layout.
-///
-/// CSV keeps every row that `data` still holds (rows it dropped are left out); `.npy` and
-/// `.npz` need every input row. JSON is Concord's own schema and keeps everything already.
+/// Writes `data`, read from `input` with `options`, to `output` in the input's own layout,
+/// atomically (see [`create_like_input`] for what is kept; an existing `output` is replaced).
 pub fn write_like_input(
     input: &Path,
     options: &ReadOptions,
     output: &Path,
     data: &Dataset,
 ) -> Result<(), DataError> {
+    replace_with(output, |target| {
+        create_like_input(input, options, target, data)
+    })
+}
+
+/// Creates `target` (which must not exist) holding `data`, read from `input` with
+/// `options`, in the input's own layout: a file, or for a LeRobot dataset a directory. Not
+/// atomic: for callers that stage their outputs themselves (the CLI's output sets); a
+/// failure may leave a partial `target` for the caller to remove.
+///
+/// CSV keeps every row that `data` still holds (rows it dropped are left out); `.npy`,
+/// `.npz`, HDF5 and LeRobot need every input row. JSON is Concord's own schema and keeps
+/// everything already.
+pub fn create_like_input(
+    input: &Path,
+    options: &ReadOptions,
+    target: &Path,
+    data: &Dataset,
+) -> Result<(), DataError> {
     match Format::of(input)? {
-        Format::Csv => csv_like(input, output, data),
-        Format::Npy => npy_like(input, output, data),
-        Format::Npz => npz_like(input, options, output, data),
-        Format::Json => super::write(output, data),
-        Format::LeRobot => super::lerobot::write_back(input, options, output, data),
-        Format::Hdf5 => super::hdf5::write_back(input, options, output, data),
+        Format::Csv => csv_like(input, target, data),
+        Format::Npy => npy_like(input, options, target, data),
+        Format::Npz => npz_like(input, options, target, data),
+        Format::Json => create_with(target, |out| super::json::write(out, data)),
+        Format::LeRobot => super::lerobot::write_back(input, options, target, data),
+        Format::Hdf5 => super::hdf5::write_back(input, options, target, data),
     }
 }
 
@@ -112,7 +129,7 @@ fn csv_like(input: &Path, output: &Path, data: &Dataset) -> Result<(), DataError
     let columns = action_columns(input, &header, data)?;
     let by_source = rows_by_source(data);
     let mut failure = None;
-    write_with(output, |out| {
+    create_with(output, |out| {
         let mut writer = ::csv::Writer::from_writer(out);
         writer.write_byte_record(&header_record)?;
         let mut record = ByteRecord::new();
@@ -154,13 +171,19 @@ fn csv_like(input: &Path, output: &Path, data: &Dataset) -> Result<(), DataError
     .map_err(|e| failure.unwrap_or(e))
 }
 
-fn npy_like(input: &Path, output: &Path, data: &Dataset) -> Result<(), DataError> {
+fn npy_like(
+    input: &Path,
+    options: &ReadOptions,
+    output: &Path,
+    data: &Dataset,
+) -> Result<(), DataError> {
     let file = File::open(input).map_err(read_error(input))?;
+    let len = file.metadata().map_err(read_error(input))?.len();
     let Array {
         shape,
         mut values,
         single,
-    } = npy::read_array(input, "array", BufReader::new(file))?;
+    } = npy::read_array(input, "array", BufReader::new(file), len, &options.limits)?;
     let (rows, cols) = match shape[..] {
         [rows, cols] => (rows, cols),
         [rows] => (rows, 1),
@@ -175,7 +198,7 @@ fn npy_like(input: &Path, output: &Path, data: &Dataset) -> Result<(), DataError
         }
     }
     let dims: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
-    write_with(output, |out| {
+    create_with(output, |out| {
         if single {
             npy::write_f32(out, &dims, &values)
         } else {
@@ -194,7 +217,7 @@ fn npz_like(
     let mut archive = ZipArchive::new(BufReader::new(file))
         .map_err(|e| format_error(input, format!("not a valid .npz archive: {e}")))?;
     let name = &options.arrays.actions;
-    let original = npy::member(input, &mut archive, name)?
+    let original = npy::member(input, &mut archive, name, &options.limits)?
         .ok_or_else(|| format_error(input, format!("no array '{name}'")))?;
     let rows = original.shape.first().copied().unwrap_or(0);
     if data.action_names().len() != original.values.len() / rows.max(1) {
@@ -210,7 +233,7 @@ fn npz_like(
     let entry = format!("{name}.npy");
     let dims: Vec<u64> = original.shape.iter().map(|&d| d as u64).collect();
     let zip_error = |e: zip::result::ZipError| std::io::Error::other(e.to_string());
-    write_with(output, |out| {
+    create_with(output, |out| {
         let mut zip = zip::ZipWriter::new(out);
         for index in 0..archive.len() {
             let member = archive.by_index_raw(index).map_err(zip_error)?;

@@ -20,7 +20,7 @@
 //! overwritten in place (same type, same shape): every other group, dataset, attribute and
 //! mask is unchanged.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use hdf5_pure::{DType, File};
 
@@ -474,32 +474,24 @@ pub(super) fn write_back(
     })
 }
 
-/// Copies `input` to a temporary file beside `output`, lets `edit` change it in place,
-/// and renames it to `output` only when the edit succeeded.
+/// Copies `input` to the new file `output` and lets `edit` change it in place (not atomic:
+/// see `create_like_input`).
 fn edit_copy(
     input: &Path,
     output: &Path,
     edit: impl FnOnce(&File, &Path) -> Result<(), DataError>,
 ) -> Result<(), DataError> {
-    let fail = |source| DataError::Write {
+    if output.exists() {
+        return Err(DataError::Write {
+            path: output.to_path_buf(),
+            source: std::io::ErrorKind::AlreadyExists.into(),
+        });
+    }
+    std::fs::copy(input, output).map_err(|source| DataError::Write {
         path: output.to_path_buf(),
         source,
-    };
-    let dir: PathBuf = match output.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let temp = tempfile::Builder::new()
-        .prefix(".concord-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .map_err(fail)?;
-    std::fs::copy(input, temp.path()).map_err(fail)?;
-    {
-        let file = File::open_rw(temp.path()).map_err(hdf5_error(output))?;
-        edit(&file, temp.path())?;
-        file.close().map_err(hdf5_error(output))?;
-    }
-    temp.persist(output).map_err(|e| fail(e.error))?;
-    Ok(())
+    })?;
+    let file = File::open_rw(output).map_err(hdf5_error(output))?;
+    edit(&file, output)?;
+    file.close().map_err(hdf5_error(output))
 }

@@ -521,7 +521,8 @@ struct FileActions {
     changed: bool,
 }
 
-/// Writes `data`, read from the LeRobot dataset `input`, as a complete dataset `output`:
+/// Creates the directory `output` (not atomic: see `create_like_input`) holding `data`, read
+/// from the LeRobot dataset `input`, as a complete dataset:
 /// every file copied byte for byte, except the data files whose actions changed (rewritten
 /// with only the `action` column's values replaced) and the action statistics of
 /// `meta/stats.json` (and of each changed episode) recomputed.
@@ -589,33 +590,33 @@ pub(super) fn write_back(
         }
         set.into_iter().collect()
     };
-    super::atomic::write_dir(output, |staging| {
-        copy_tree(input, staging)?;
-        for part in plan.iter().filter(|p| p.changed) {
-            let relative = part.file.strip_prefix(input).map_err(|_| {
-                format_error(&part.file, "a data file outside the dataset's directory")
-            })?;
-            let k = after.cols();
-            let values = Matrix::new(
-                part.rows.len(),
-                k,
-                after.as_slice()[part.rows.start * k..part.rows.end * k].to_vec(),
-            )?;
-            rewrite_columns(&part.file, &staging.join(relative), &[(action_key, values)])?;
-        }
-        if !changed_episodes.is_empty() {
-            super::lerobot_stats::update(
-                input,
-                staging,
-                &info.version,
-                action_key,
-                &after,
-                episodes,
-                &changed_episodes,
-            )?;
-        }
-        Ok(())
-    })
+    std::fs::create_dir(output).map_err(write_error(output))?;
+    copy_tree(input, output)?;
+    for part in plan.iter().filter(|p| p.changed) {
+        let relative = part
+            .file
+            .strip_prefix(input)
+            .map_err(|_| format_error(&part.file, "a data file outside the dataset's directory"))?;
+        let k = after.cols();
+        let values = Matrix::new(
+            part.rows.len(),
+            k,
+            after.as_slice()[part.rows.start * k..part.rows.end * k].to_vec(),
+        )?;
+        rewrite_columns(&part.file, &output.join(relative), &[(action_key, values)])?;
+    }
+    if !changed_episodes.is_empty() {
+        super::lerobot_stats::update(
+            input,
+            output,
+            &info.version,
+            action_key,
+            &after,
+            episodes,
+            &changed_episodes,
+        )?;
+    }
+    Ok(())
 }
 
 /// Copies every file and directory of `from` into the (existing, empty) `to`.

@@ -65,9 +65,9 @@ mod select;
 
 use std::path::{Path, PathBuf};
 
-pub use self::atomic::{ensure_not_input, write_dir, write_with};
-pub use self::dropin::write_like_input;
-pub use self::select::{ColumnRole, ColumnUse};
+pub use self::atomic::{create_with, ensure_not_input, replace_with, write_with};
+pub use self::dropin::{create_like_input, write_like_input};
+pub use self::select::{ColumnRole, ColumnUse, steps_within};
 use crate::{ActionDim, DataError, Dataset, Inference};
 
 /// Which columns play a role.
@@ -141,6 +141,41 @@ pub struct ReadOptions {
     /// Action kinds fixed by the caller, by column name; they win over the file and over
     /// inference. Discrete levels given here are checked on every row.
     pub action_dims: Vec<(String, ActionDim)>,
+    /// Resource limits every reader checks before it allocates.
+    pub limits: Limits,
+}
+
+/// What a reader may allocate for one file, checked before allocating (a file that claims
+/// more fails with [`DataError::TooLarge`] instead of exhausting memory).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Bytes of values (8 per cell read) and, for JSON, of file text.
+    pub max_memory: u64,
+}
+
+impl Limits {
+    /// 4 GiB: 500 million values, e.g. 5 million frames of 100 columns.
+    pub const DEFAULT_MAX_MEMORY: u64 = 4 << 30;
+
+    /// Fails when `bytes` are more than the limit allows.
+    pub fn check(&self, path: &Path, bytes: u64) -> Result<(), DataError> {
+        if bytes > self.max_memory {
+            return Err(DataError::TooLarge {
+                path: path.to_path_buf(),
+                needed: bytes,
+                limit: self.max_memory,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_memory: Self::DEFAULT_MAX_MEMORY,
+        }
+    }
 }
 
 /// The file formats, by extension.
@@ -205,14 +240,19 @@ pub fn read(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Dataset, Da
 /// Reads a dataset like [`read`], and says which column plays which role and why.
 pub fn load(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Loaded, DataError> {
     let path = path.as_ref();
-    let loaded = match Format::of(path)? {
-        Format::Csv => csv::read(path, options)?,
-        Format::Json => select::with_file_roles(json::read(path, options)?, options),
-        Format::Npy => npy::read_npy(path, options)?,
-        Format::Npz => select::with_file_roles(npy::read_npz(path, options)?, options),
-        Format::LeRobot => lerobot::read(path, options)?,
-        Format::Hdf5 => hdf5::read(path, options)?,
+    let read = match Format::of(path)? {
+        Format::Csv => csv::read(path, options),
+        Format::Json => json::read(path, options).map(|r| select::with_file_roles(r, options)),
+        Format::Npy => npy::read_npy(path, options),
+        Format::Npz => npy::read_npz(path, options).map(|r| select::with_file_roles(r, options)),
+        Format::LeRobot => lerobot::read(path, options),
+        Format::Hdf5 => hdf5::read(path, options),
     };
+    // Every error of a file names it, also those of the checks shared with in-memory data.
+    let loaded = read.map_err(|e| match e {
+        DataError::Shape(message) => format_error(path, message),
+        other => other,
+    })?;
     if loaded.data.len() < 2 {
         return Err(DataError::TooFewRows {
             path: path.to_path_buf(),
@@ -226,7 +266,17 @@ pub fn load(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Loaded, Dat
 pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
     let path = path.as_ref();
     let format = Format::of(path)?;
-    write_with(path, |out| match format {
+    write_with(path, |out| encode(out, format, data))
+}
+
+/// Writes a dataset in `format` to `out` (`.npz` needs to seek back into what it wrote).
+/// For callers that manage the file themselves, such as the CLI's output sets.
+pub fn encode<W: std::io::Write + std::io::Seek>(
+    out: &mut W,
+    format: Format,
+    data: &Dataset,
+) -> std::io::Result<()> {
+    match format {
         Format::Csv => csv::write(out, data),
         Format::Json => json::write(out, data),
         Format::Npy => npy::write_npy(out, data),
@@ -235,7 +285,7 @@ pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
             "LeRobot datasets and HDF5 files are written back from the file they were read \
              from (same format in and out)",
         )),
-    })
+    }
 }
 
 fn read_error(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
@@ -250,4 +300,14 @@ fn format_error(path: &Path, message: impl Into<String>) -> DataError {
         path: PathBuf::from(path),
         message: message.into(),
     }
+}
+
+/// A library's message as one short line: its first line, at most 200 characters.
+fn one_line(message: &str) -> String {
+    let first = message.lines().next().unwrap_or_default().trim();
+    let mut line: String = first.chars().take(200).collect();
+    if line.len() < first.len() {
+        line.push_str("...");
+    }
+    line
 }
