@@ -298,13 +298,13 @@ fn write_cleaned(
 ) -> Result<(), CliError> {
     match *output {
         Output::LikeInput => {
-            create_like_input(&args.data.file, &args.data.read_options()?, target, cleaned)?
+            create_like_input(&args.data.file, &args.data.read_options()?, target, cleaned)
         }
         Output::Convert(format) => {
-            concord_data::io::create_with(target, |out| encode(out, format, cleaned))?
+            concord_data::io::create_with(target, |out| encode(out, format, cleaned))
         }
     }
-    Ok(())
+    .map_err(CliError::from)
 }
 
 fn cleaner(args: &CleanArgs) -> Result<Cleaner, CliError> {

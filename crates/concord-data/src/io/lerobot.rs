@@ -162,7 +162,7 @@ fn numbers(path: &Path, name: &str, array: &dyn Array) -> Result<Numbers, DataEr
             let offsets = list.offsets();
             let first = offsets.first() as usize;
             let last = offsets.last() as usize;
-            let width = if rows == 0 { 0 } else { (last - first) / rows };
+            let width = (last - first).checked_div(rows).unwrap_or(0);
             if let Some(i) = (0..rows).find(|&i| list.value_length(i) as usize != width) {
                 return Err(bad(format!(
                     "row {i} has {} values, the first row {width}",
@@ -187,6 +187,8 @@ fn numbers(path: &Path, name: &str, array: &dyn Array) -> Result<Numbers, DataEr
 }
 
 /// A primitive array's values as `f64` (`None` for a non-numeric type).
+// One cast for every type: `From` does not exist for the 64-bit integers.
+#[allow(clippy::cast_lossless)]
 fn scalars(array: &dyn Array) -> Option<Vec<f64>> {
     macro_rules! widen {
         ($($t:ty),*) => {
@@ -578,14 +580,14 @@ pub(super) fn write_back(
         .collect();
     let changed_episodes: Vec<u32> = {
         let mut set = std::collections::BTreeSet::new();
-        for i in 0..rows {
-            let k = before.width;
+        let k = before.width;
+        for (i, &episode) in episodes.iter().enumerate().take(rows) {
             if before.values[i * k..(i + 1) * k]
                 .iter()
                 .zip(after.row(i))
                 .any(|(a, b)| a.to_bits() != b.to_bits())
             {
-                set.insert(episodes[i] as u32);
+                set.insert(episode as u32);
             }
         }
         set.into_iter().collect()
