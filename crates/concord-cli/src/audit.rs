@@ -43,8 +43,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use concord::{CleanParams, ConflictParams, ResolutionKind};
 use concord_conflict::{ConflictPair, ConflictReport, Sigma};
-use concord_data::io::ensure_not_input;
-use concord_data::{DataError, Dataset};
+use concord_data::Dataset;
 use concord_options::{ChannelSummary, CorrectionReport, LabelReason, OptionClass, ScoreStats};
 use concord_plot::{
     Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
@@ -54,7 +53,7 @@ use serde::Serialize;
 
 use crate::args::DataArgs;
 use crate::conflict::number;
-use crate::output::{write_json, write_svg, write_text};
+use crate::output::{check_directory_outputs, write_json, write_svg, write_text};
 use crate::{CliError, progress};
 
 /// Arguments of `concord audit`.
@@ -63,9 +62,12 @@ pub struct AuditArgs {
     #[command(flatten)]
     data: DataArgs,
     /// Directory for audit.json, the SVG plots and index.html (created if missing; files
-    /// of an earlier audit in it are replaced).
+    /// of an earlier audit in it are replaced only with --force).
     #[arg(long, value_name = "DIR")]
     report: PathBuf,
+    /// Replace the files of an earlier audit in --report.
+    #[arg(long)]
+    force: bool,
     /// Width of the conflict's state weight exp(-delta^2 / (2 sigma^2)), in normalised RMS
     /// state distance.
     #[arg(long, value_name = "S", default_value_t = Sigma::DEFAULT.get())]
@@ -223,7 +225,7 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     }
     .check()
     .map_err(concord::Error::from)?;
-    prepare_dir(&args.report, &args.data.file)?;
+    prepare_dir(&args.report, &args.data.file, args.force)?;
 
     let bar = progress::reporter(when);
     let concord::Audit {
@@ -296,31 +298,14 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Creates `dir` and refuses when a file the audit writes there is the input itself.
-fn prepare_dir(dir: &Path, input: &Path) -> Result<(), CliError> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(CliError::Usage(format!(
-            "--report {}: exists and is not a directory",
-            dir.display()
-        )));
-    }
-    std::fs::create_dir_all(dir)
-        .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+/// Checks that the audit replaces nothing in `dir` without `--force` (nor the input), then
+/// creates `dir`.
+fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<(), CliError> {
     let files = [JSON.to_owned(), HTML.to_owned()]
         .into_iter()
         .chain(FIGURES.map(svg));
-    for file in files {
-        // audit has no --force, so the library's "pass --force" advice does not apply.
-        ensure_not_input(&dir.join(&file), &[input], false).map_err(|e| match e {
-            DataError::WouldOverwriteInput { .. } => CliError::Usage(format!(
-                "--report {}: {file} there would replace the input {}",
-                dir.display(),
-                input.display()
-            )),
-            other => CliError::Data(other),
-        })?;
-    }
-    Ok(())
+    check_directory_outputs(dir, files, "--report", &[input], force)?;
+    std::fs::create_dir_all(dir).map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))
 }
 
 /// Where the rows sit in the plots: the first state column across, the second (or, with one

@@ -34,7 +34,7 @@ use concord_options::{
 use concord_plot::{Axis, Colour, Figure, Layer, Panel, Scale};
 use serde_json::json;
 
-use crate::output::{write_json, write_svg};
+use crate::output::{check_directory_outputs, write_json, write_svg};
 use crate::{CliError, progress};
 
 /// Seed of the demonstrations, the detector and the agents.
@@ -49,10 +49,29 @@ const EPISODE_PAIRS_SHOWN: usize = 5;
 /// Arguments of `concord demo`.
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Directory for the datasets and reports (created if missing).
+    /// Directory for the datasets and reports (created if missing; the files of an earlier
+    /// demo in it are replaced only with --force).
     #[arg(long, default_value = "concord-demo")]
     out: PathBuf,
+    /// Replace the files of an earlier demo in --out.
+    #[arg(long)]
+    force: bool,
 }
+
+/// Every file the demo writes into `--out`.
+const FILES: [&str; 11] = [
+    "demos.csv",
+    "cleaned.csv",
+    "drop-segments.csv",
+    "drop-episodes.csv",
+    "cleaned.changes.csv",
+    "cleaned.report.json",
+    "conflict.json",
+    "summary.json",
+    "demonstrations.svg",
+    "conflict.svg",
+    "rollouts.svg",
+];
 
 fn failed(e: impl std::fmt::Display) -> CliError {
     CliError::Output(e.to_string())
@@ -72,6 +91,8 @@ struct Variant {
 
 /// Runs the command.
 pub fn run(args: &DemoArgs, when: progress::When) -> Result<(), CliError> {
+    let names = FILES.map(String::from);
+    check_directory_outputs(&args.out, names, "--out", &[], args.force)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| failed(format!("{}: {e}", args.out.display())))?;
     let bar = progress::reporter(when);
@@ -160,6 +181,7 @@ pub fn run(args: &DemoArgs, when: progress::When) -> Result<(), CliError> {
 
     let out = |name: &str| args.out.join(name);
     for v in &variants {
+        debug_assert!(FILES.contains(&v.file), "{} is not in FILES", v.file);
         concord_data::io::write(out(v.file), &v.data)?;
     }
     write_with(&out("cleaned.changes.csv"), |w| {
@@ -195,22 +217,12 @@ pub fn run(args: &DemoArgs, when: progress::When) -> Result<(), CliError> {
         conflict_figure(&env, &demos, &conflicts),
         rollouts_figure(&env, demos.state_names(), &variants),
     ];
-    let mut files: Vec<String> = variants.iter().map(|v| v.file.to_string()).collect();
-    files.extend(
-        [
-            "cleaned.changes.csv",
-            "cleaned.report.json",
-            "conflict.json",
-            "summary.json",
-        ]
-        .map(String::from),
-    );
     for figure in &figures {
         let svg = format!("{}.svg", figure.name);
+        debug_assert!(FILES.contains(&svg.as_str()), "{svg} is not in FILES");
         write_svg(&out(&svg), figure)?;
-        files.push(svg);
     }
-    println!("\nwrote {} in {}", files.join(", "), args.out.display());
+    println!("\nwrote {} in {}", FILES.join(", "), args.out.display());
     Ok(())
 }
 

@@ -71,6 +71,39 @@ pub(crate) fn write_svg(path: &Path, figure: &concord_plot::Figure) -> Result<()
     write_text(path, &svg)
 }
 
+/// Checks, before any work, that writing the files `names` into the directory `dir` (named
+/// by the flag `flag`) replaces none of them unless `force`, and that none is an input.
+pub(crate) fn check_directory_outputs(
+    dir: &Path,
+    names: impl IntoIterator<Item = String>,
+    flag: &str,
+    inputs: &[&Path],
+    force: bool,
+) -> Result<(), CliError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::Usage(format!(
+            "{flag} {}: exists and is not a directory",
+            dir.display()
+        )));
+    }
+    for name in names {
+        let path = dir.join(&name);
+        concord_data::io::ensure_not_input(&path, inputs, false).map_err(|_| {
+            CliError::Usage(format!(
+                "{flag} {}: {name} there would replace the input",
+                dir.display()
+            ))
+        })?;
+        if !force && path.symlink_metadata().is_ok() {
+            return Err(CliError::Usage(format!(
+                "{flag} {}: {name} already exists there; pass --force to replace it",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// `dir/stem.<suffix>` for `dir/stem.ext` (or the directory `dir/stem`): the names of an
 /// output set's change log and report.
 pub(crate) fn sibling(output: &Path, suffix: &str) -> PathBuf {

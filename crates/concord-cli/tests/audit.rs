@@ -236,6 +236,14 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     assert!(would_change > 0);
     assert_eq!(classes["would_change"], would_change);
 
+    // A second audit into the same directory replaces nothing without --force.
+    let (code, _, stderr) = audit_on_threads(&input, &report, "1");
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("audit.json already exists there; pass --force"),
+        "{stderr}"
+    );
+
     // The same seed gives the same report, on any number of threads.
     let again = dir.path().join("again");
     let (code, _, stderr) = audit_on_threads(&input, &again, "2");

@@ -36,6 +36,13 @@ fn the_cleaned_agent_beats_the_dirty_one_and_the_named_files_exist() {
     for name in names.split(", ") {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    // A second demo into the same directory replaces nothing without --force, and says so
+    // before any work.
+    let before = std::fs::read(out.join("summary.json")).unwrap();
+    let (code, _, stderr) = run(&["demo".as_ref(), "--out".as_ref(), out.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("pass --force"), "{stderr}");
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before);
     // The plots: SVG documents showing the arena with its obstacle, labelled axes, the
     // colour bar of each coloured panel and the rollouts' legend.
     for (svg, texts) in [

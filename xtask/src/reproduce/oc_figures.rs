@@ -14,7 +14,7 @@ use concord_envs::{
 };
 use concord_options::{
     Cleaned, CorrectionReport, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule,
-    Resolution, Training, correction_outcome, opposing_pairs, option_classes,
+    Training, correction_outcome, opposing_pairs, option_classes,
 };
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
@@ -39,13 +39,13 @@ pub fn training(quick: bool) -> Training {
     }
 }
 
-/// The default Option Class configuration with `detector` and [`SEED`], on the thesis' rule
-/// (the figures show its detectors, classes and labels; the joint default reads none of them).
+/// The default Option Class configuration (the joint resolution) with `detector` and
+/// [`SEED`]: what a user gets, so the figures' "default" column is the default. Its pass
+/// has one joint score channel, which [`normalised_scores`] reads for every dimension.
 pub fn config(detector: Detector) -> OptionClassConfig {
     OptionClassConfig {
         detector,
         seed: SEED,
-        resolution: Resolution::Thesis,
         ..OptionClassConfig::default()
     }
 }
