@@ -18,8 +18,8 @@ use std::process::Command;
 /// The requirement files the environment is built from, in this order.
 const REQUIREMENTS: &[&str] = &["requirements-test.txt", "requirements-formats.txt"];
 
-/// Installed after [`REQUIREMENTS`] with `--no-deps`: lerobot and torch, whose full
-/// dependency trees pull CUDA (about 8 GB); the format tests need only these packages.
+/// Installed after [`REQUIREMENTS`] with `--no-deps`: lerobot, whose full dependency tree
+/// (wandb, rerun, diffusers, opencv, ...) loading a local dataset does not need.
 const NO_DEPS: &str = "requirements-formats-nodeps.txt";
 
 /// Marks a finished environment: one whose install was interrupted is rebuilt.

@@ -88,12 +88,16 @@ pub(crate) fn check_directory_outputs(
     }
     for name in names {
         let path = dir.join(&name);
-        concord_data::io::ensure_not_input(&path, inputs, false).map_err(|_| {
-            CliError::Usage(format!(
-                "{flag} {}: {name} there would replace the input",
-                dir.display()
-            ))
-        })?;
+        if let Some(input) = inputs
+            .iter()
+            .find(|i| concord_data::io::ensure_not_input(&path, &[i], false).is_err())
+        {
+            return Err(CliError::Usage(format!(
+                "{flag} {}: {name} there would replace the input {}",
+                dir.display(),
+                input.display()
+            )));
+        }
         if !force && path.symlink_metadata().is_ok() {
             return Err(CliError::Usage(format!(
                 "{flag} {}: {name} already exists there; pass --force to replace it",
