@@ -56,11 +56,50 @@ def expected_actions(before: np.ndarray, changes: list[dict], names: list[str]) 
     return after
 
 
-@pytest.mark.parametrize("version", ["v21", "v30"])
-def test_lerobot_output_loads_with_lerobot(tmp_path, version):
+def test_lerobot_v21_output_changes_only_actions(tmp_path):
+    """LeRobot v2.1 output, read with pyarrow (LeRobot's own parquet reader).
+
+    Not with `LeRobotDataset`: lerobot 0.4.4 loads only v3.0 (it raises
+    BackwardCompatibilityError on v2.1), and lerobot 0.3.3, the last v2.1 reader, needs
+    datasets<=3.6, which cannot read the `List` features datasets 4 writes (the fixture's
+    writer). The Rust round-trip tests compare the same files byte for byte.
+    """
+    import pyarrow.parquet as pq
+
+    source = FIXTURES / "lerobot_v21"
+    out = tmp_path / "cleaned"
+    changes = clean(source, out)
+    assert changes, "the fixture's demonstrations conflict; clean should change something"
+    files = sorted(p.relative_to(source) for p in source.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+    parquets = [f for f in files if f.suffix == ".parquet"]
+    tables = [(pq.read_table(source / f), pq.read_table(out / f)) for f in parquets]
+    for (a, b), f in zip(tables, parquets):
+        assert a.schema == b.schema, f
+        for name in a.column_names:
+            if name != "action":
+                assert a.column(name).equals(b.column(name)), (f, name)
+    info = json.loads((source / "meta" / "info.json").read_text())
+    names = [f"action.{n}" for n in info["features"]["action"]["names"]]
+    order = np.argsort(np.concatenate([a.column("index").to_numpy() for a, _ in tables]))
+    old = np.concatenate([np.stack(a.column("action").to_numpy(zero_copy_only=False)) for a, _ in tables])[order]
+    new = np.concatenate([np.stack(b.column("action").to_numpy(zero_copy_only=False)) for _, b in tables])[order]
+    np.testing.assert_array_equal(new, expected_actions(old, changes, names).astype(np.float32))
+    # v2.1 keeps statistics per episode (meta/episodes_stats.jsonl).
+    episode = np.concatenate([b.column("episode_index").to_numpy() for _, b in tables])[order]
+    for line in (out / "meta" / "episodes_stats.jsonl").read_text().splitlines():
+        entry = json.loads(line)
+        rows = new[episode == entry["episode_index"]]
+        stats = entry["stats"]["action"]
+        np.testing.assert_allclose(stats["min"], rows.min(axis=0), rtol=1e-6)
+        np.testing.assert_allclose(stats["max"], rows.max(axis=0), rtol=1e-6)
+        np.testing.assert_allclose(stats["mean"], rows.mean(axis=0), rtol=1e-5)
+
+
+def test_lerobot_v30_output_loads_with_lerobot(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    source = FIXTURES / f"lerobot_{version}"
+    source = FIXTURES / "lerobot_v30"
     out = tmp_path / "cleaned"
     changes = clean(source, out)
     assert changes, "the fixture's demonstrations conflict; clean should change something"
