@@ -138,17 +138,21 @@ impl DataArgs {
         for warning in &loaded.warnings {
             eprintln!("concord: warning: {}: {warning}", self.file.display());
         }
-        let groups: std::collections::BTreeSet<u32> = loaded.data.group().iter().copied().collect();
+        Ok(loaded)
+    }
+
+    /// Warns when `data` holds several groups (tasks) that `what` compares with each other
+    /// anyway; the default resolution and the judge keep them apart.
+    pub fn warn_groups_compared(&self, data: &concord_data::Dataset, what: &str) {
+        let groups: std::collections::BTreeSet<u32> = data.group().iter().copied().collect();
         if groups.len() > 1 {
             eprintln!(
-                "concord: warning: {}: {} groups (tasks); conflicts are not yet kept within a \
-                 group, so rows of different tasks are compared (pass --group none to silence \
-                 this, or clean each task's rows separately)",
+                "concord: warning: {}: {} groups (tasks); {what} compares rows of different \
+                 tasks (the default `clean` keeps them apart; --group none silences this)",
                 self.file.display(),
                 groups.len()
             );
         }
-        Ok(loaded)
     }
 }
 

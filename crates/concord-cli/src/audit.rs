@@ -209,6 +209,8 @@ struct Files {
 /// Runs the command; `when` says whether to report progress.
 pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
+    args.data
+        .warn_groups_compared(&data, "the audit (the thesis rule's classes)");
     let conflict_settings = ConflictParams {
         sigma: args.sigma,
         top_k: args.top,

@@ -92,7 +92,7 @@ pub enum ResolveArg {
 }
 
 /// The resolution algorithm, by command-line name.
-#[derive(Clone, Copy, Debug, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ResolutionArg {
     /// Joint, trajectory-coherent, range-free: one demonstrated behaviour per conflict
     /// region (docs/options.md). Ignores the thesis-only flags.
@@ -207,6 +207,9 @@ pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
         .seal(&report_path)
         .prepare(&[&args.data.file])?;
     let data = args.data.read()?;
+    if args.resolution == ResolutionArg::Thesis {
+        args.data.warn_groups_compared(&data, "--resolution thesis");
+    }
     let rule = metric_rule(args, &data)?;
     let bar = progress::reporter(when);
     let cleaned = if args.iterative {

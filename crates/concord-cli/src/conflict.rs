@@ -107,6 +107,9 @@ impl<'a> Dimension<'a> {
 /// Runs the command; `when` says whether to report progress.
 pub fn run(args: &ConflictArgs, when: progress::When) -> Result<(), CliError> {
     let data = args.data.read()?;
+    // The per-episode summary keeps tasks apart; the CVA's matrices do not.
+    args.data
+        .warn_groups_compared(&data, "the Conflict Value Algorithm");
     let config = config(args, &data).map_err(usage)?;
     if when != progress::When::Never
         && let Some(note) = work_note(&data, &config)

@@ -16,7 +16,8 @@ use crate::{ActionSpace, CellProblem, CellRef, DataError, Matrix};
 ///
 /// A *group* is a task (LeRobot's `task_index`): demonstrations of different groups answer
 /// different questions and should never be compared. Without a group column every row is
-/// in group 0. (The conflict and cleaning crates do not separate groups yet.)
+/// in group 0. The default resolution and the judge (`concord-options`) never compare rows of
+/// different groups; the thesis rule and the Conflict Value Algorithm do.
 ///
 /// Rows keep their input order. `original_row(i)` is the 0-based index of row `i` in the
 /// source it was read from, so a correction can always be traced to an input line.

@@ -177,7 +177,7 @@ fn joint_pass(
     params: &crate::JointParams,
     mut report: CorrectionReport,
 ) -> Result<Cleaned, OptionsError> {
-    let states = Normaliser::fit(sorted.states())?.apply(sorted.states())?;
+    let states = crate::space::neighbour_space(sorted, &Normaliser::fit(sorted.states())?)?;
     let tree = KdTree::new(&states)?;
     report.mean_nn_distance = tree.mean_nn_distance()?;
     let dims = sorted.action_space().dims();

@@ -99,6 +99,7 @@ mod label;
 mod metrics;
 mod report;
 mod score;
+mod space;
 mod strategy;
 mod thesis;
 

@@ -210,7 +210,7 @@ pub fn opposing_pairs(
     k: usize,
 ) -> Result<Vec<(usize, usize)>, OptionsError> {
     rule.check(data)?;
-    let states = normaliser.apply(data.states())?;
+    let states = crate::space::neighbour_space(data, normaliser)?;
     let tree = KdTree::new(&states)?;
     pairs_in(data, &states, &tree, rule, k, Motion::Counted)
 }
@@ -377,7 +377,8 @@ struct Judged<'a> {
 
 impl<'a> Judged<'a> {
     fn new(original: &'a Dataset, rule: &'a PairRule) -> Result<Self, OptionsError> {
-        let states = Normaliser::fit(original.states())?.apply(original.states())?;
+        let normaliser = Normaliser::fit(original.states())?;
+        let states = crate::space::neighbour_space(original, &normaliser)?;
         let tree = KdTree::new(&states)?;
         Ok(Self {
             original,
