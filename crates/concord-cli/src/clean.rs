@@ -81,7 +81,7 @@ pub enum ReplacementArg {
 }
 
 /// What happens to the losing side of a conflict, by command-line name.
-#[derive(Clone, Copy, Debug, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ResolveArg {
     /// Rewrite it to the winning option.
     Relabel,
@@ -277,18 +277,39 @@ impl Output {
     /// Decided before any work, so that an output Concord cannot write fails at once.
     fn of(args: &CleanArgs) -> Result<Self, CliError> {
         let input = Format::of(&args.data.file)?;
-        if input == Format::LeRobot {
-            return Ok(Self::LikeInput);
+        let output = match (input, Format::of(&args.output)) {
+            // A LeRobot dataset is cleaned into a new dataset directory, unless `-o` names
+            // a file format to convert to.
+            (Format::LeRobot, Ok(f @ (Format::Csv | Format::Json | Format::Npy | Format::Npz))) => {
+                Self::Convert(f)
+            }
+            (Format::LeRobot, _) => Self::LikeInput,
+            (_, Ok(f)) if f == input => Self::LikeInput,
+            (_, Ok(f @ (Format::LeRobot | Format::Hdf5))) => {
+                return Err(CliError::Usage(format!(
+                    "-o {}: a {f:?} output is written back from an input of the same format; \
+                     clean to .csv, .json, .npy or .npz instead",
+                    args.output.display()
+                )));
+            }
+            (_, Ok(f)) => Self::Convert(f),
+            (_, Err(e)) => return Err(e.into()),
+        };
+        // Only a CSV drop-in can leave rows out; the other layouts keep every input row.
+        let drops = args.resolve != ResolveArg::Relabel;
+        if drops && output == Self::LikeInput && input != Format::Csv && input != Format::Json {
+            return Err(CliError::Usage(format!(
+                "-o {}: --resolve {} removes rows, and a {input:?} output in the input's own \
+                 layout keeps every row (Concord does not renumber episodes); write the kept \
+                 rows to a .csv or .json file instead: the report lists the dropped episodes \
+                 (for a LeRobot dataset, with the lerobot-edit-dataset command that deletes them)",
+                args.output.display(),
+                args.resolve
+                    .to_possible_value()
+                    .map_or_else(String::new, |v| v.get_name().to_owned())
+            )));
         }
-        match Format::of(&args.output)? {
-            f if f == input => Ok(Self::LikeInput),
-            f @ (Format::LeRobot | Format::Hdf5) => Err(CliError::Usage(format!(
-                "-o {}: a {f:?} output is written back from an input of the same format; \
-                 clean to .csv, .json, .npy or .npz instead",
-                args.output.display()
-            ))),
-            f => Ok(Self::Convert(f)),
-        }
+        Ok(output)
     }
 }
 

@@ -241,3 +241,48 @@ fn drops_remove_exactly_the_reported_rows_and_episodes() {
             .all(|w| w[0]["pairs"].as_u64() >= w[1]["pairs"].as_u64())
     );
 }
+
+#[test]
+fn a_lerobot_dataset_drops_episodes_into_a_file_not_in_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = fixture("formats/lerobot_v30");
+    let out = dir.path().join("cleaned");
+    let (code, _, stderr) = run(&[
+        "clean".as_ref(),
+        dataset.as_ref(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--resolve".as_ref(),
+        "drop-episodes".as_ref(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("write the kept rows to a .csv or .json file"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "refused before any work");
+
+    let kept = dir.path().join("kept.csv");
+    let (code, stdout, stderr) = run(&[
+        "clean".as_ref(),
+        dataset.as_ref(),
+        "-o".as_ref(),
+        kept.as_os_str(),
+        "--resolve".as_ref(),
+        "drop-episodes".as_ref(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("lerobot-edit-dataset"), "{stdout}");
+    let report: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("kept.report.json")).unwrap(),
+    )
+    .unwrap();
+    let dropped = report["resolve"]["dropped_episodes"].as_array().unwrap();
+    assert!(!dropped.is_empty(), "the fixture's episodes conflict");
+    let rows = read(&kept, &ReadOptions::default()).unwrap();
+    assert!(
+        rows.trajectory()
+            .iter()
+            .all(|t| !dropped.iter().any(|d| d.as_u64() == Some(u64::from(*t))))
+    );
+}
