@@ -13,10 +13,12 @@ class one consistent action.
 >>> report.changes                                       # every changed value
 
 Data may be a ``pandas.DataFrame``, a ``polars.DataFrame``, a ``pyarrow.Table`` or a dict of
-numpy arrays; results come back as the same kind. Columns are picked as the ``concord``
-command picks them (actions: ``action*``/``a_*``, else the last column; episode:
-``trajectory``/``traj``/``episode``/``demo``; step: ``step``/``t``/``timestep``; states:
-the rest) or named with ``states=``, ``actions=``, ``episode=``, ``step=``.
+numpy arrays; results come back as the same kind. Columns get their roles exactly as a file's
+do on the command line (the Rust core decides: LeRobot's ``episode_index``, ``frame_index``,
+``task_index``, ``observation.state*`` and ``action*`` names included; ids, time stamps and
+done flags are never states; a guess is a ``UserWarning``), or are named with ``states=``,
+``actions=``, ``episode=``, ``step=``, ``group=``. Rows of different groups (tasks) never
+conflict.
 
 The work runs in Rust with the GIL released. The same data, settings and seed give the
 command line's results bit for bit.
@@ -31,7 +33,7 @@ import numpy as np
 
 from . import _concord
 from ._concord import ConcordError, InputError, __version__
-from ._frames import Layout, Nullable, concat, frame, with_columns
+from ._frames import Layout, Nullable, _names, _role, concat, frame, with_columns
 
 __all__ = [
     "ConcordError",
@@ -55,16 +57,18 @@ def read(
     actions: str | Sequence[str] | None = None,
     episode: str | bool | None = None,
     step: str | bool | None = None,
+    group: str | bool | None = None,
     discrete: Mapping[str, Sequence[float]] | None = None,
     continuous: Mapping[str, tuple[float, float]] | None = None,
     to: str = "pandas",
 ):
     """Reads a demonstration file (every format ``concord`` reads: CSV, Concord JSON,
-    ``.npy``, ``.npz``) into a table with the columns ``trajectory``, ``step``, the state
-    columns and the action columns, one row per file row in file order.
+    ``.npy``, ``.npz``, a LeRobot dataset directory, a robomimic or Minari HDF5 file) into a
+    table with the columns ``trajectory``, ``step``, ``group`` (when the file has several
+    tasks), the state columns and the action columns, one row per file row in file order.
 
     ``states``/``actions``: column names (a list or a comma-separated string) or a prefix
-    ending in ``*``; ``episode``/``step``: a column name, or ``False`` for none;
+    ending in ``*``; ``episode``/``step``/``group``: a column name, or ``False`` for none;
     ``discrete={"a": [-1, 0, 1]}`` / ``continuous={"a": (-1, 1)}`` fix an action column's
     kind. ``to``: ``"pandas"``, ``"polars"``, ``"pyarrow"`` or ``"dict"``.
 
@@ -76,10 +80,13 @@ def read(
         actions=_names(actions),
         trajectory=_role(episode),
         step=_role(step),
+        group=_role(group),
         discrete=dict(discrete or {}),
         continuous=dict(continuous or {}),
     )
     table = {"trajectory": columns["trajectory"], "step": columns["step"]}
+    if len(np.unique(columns["group"])) > 1:
+        table["group"] = columns["group"]
     for j, name in enumerate(columns["state_names"]):
         table[name] = columns["states"][:, j]
     for j, name in enumerate(columns["action_names"]):
@@ -87,20 +94,6 @@ def read(
     if to not in ("pandas", "polars", "pyarrow", "dict"):
         raise InputError(f"to={to!r}: expected 'pandas', 'polars', 'pyarrow' or 'dict'")
     return frame(table, to)
-
-
-def _names(value):
-    if value is None:
-        return None
-    if isinstance(value, str):
-        return [v.strip() for v in value.split(",")] if not value.endswith("*") else [value]
-    return list(value)
-
-
-def _role(value):
-    if value is False:
-        return ""
-    return value
 
 
 def _settings(
@@ -234,8 +227,8 @@ def _conflicts_frame(result: dict, layout: Layout) -> Any:
     return frame(table, layout.kind)
 
 
-def _run(data, *, states, actions, episode, step, discrete, continuous, progress, iterative, settings):
-    layout = Layout(data, states, actions, episode, step)
+def _run(data, *, states, actions, episode, step, group, discrete, continuous, progress, iterative, settings):
+    layout = Layout(data, states, actions, episode, step, group)
     result = _concord.clean(
         layout.arrays(data),
         _settings(**settings),
@@ -254,6 +247,7 @@ def find_conflicts(
     actions=None,
     episode=None,
     step=None,
+    group=None,
     discrete=None,
     continuous=None,
     progress: Progress | bool | None = None,
@@ -282,6 +276,7 @@ def find_conflicts(
         actions=actions,
         episode=episode,
         step=step,
+        group=group,
         discrete=discrete,
         continuous=continuous,
         progress=progress,
@@ -298,6 +293,7 @@ def pairwise_conflicts(
     actions=None,
     episode=None,
     step=None,
+    group=None,
     sigma: float = 0.1,
     top_k: int = 5,
     joint: bool = False,
@@ -310,7 +306,7 @@ def pairwise_conflicts(
     ``point_mean`` and the ``top_pairs``. ``pruned``: skip pairs whose state weight is below
     this tolerance (then every value carries its ``error_bound``).
     """
-    layout = Layout(data, states, actions, episode, step)
+    layout = Layout(data, states, actions, episode, step, group)
     params = json.dumps({"sigma": sigma, "top_k": top_k, "joint": joint, "pruned": pruned})
     return json.loads(_concord.pairwise_conflicts(layout.arrays(data), params, progress=_progress(progress)))
 
@@ -322,6 +318,7 @@ def clean(
     actions=None,
     episode=None,
     step=None,
+    group=None,
     discrete=None,
     continuous=None,
     iterative: bool = False,
@@ -341,6 +338,7 @@ def clean(
         actions=actions,
         episode=episode,
         step=step,
+        group=group,
         discrete=discrete,
         continuous=continuous,
         progress=progress,
@@ -369,11 +367,12 @@ class IterativeCleaner:
         actions=None,
         episode=None,
         step=None,
+        group=None,
         discrete=None,
         continuous=None,
         **settings,
     ):
-        self._roles = dict(states=states, actions=actions, episode=episode, step=step)
+        self._roles = dict(states=states, actions=actions, episode=episode, step=step, group=group)
         self._session = _concord.Session(
             _settings(**settings), discrete=dict(discrete or {}), continuous=dict(continuous or {})
         )

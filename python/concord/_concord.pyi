@@ -14,9 +14,19 @@ def read(
     actions: list[str] | None = ...,
     trajectory: str | None = ...,
     step: str | None = ...,
+    group: str | None = ...,
     discrete: dict[str, list[float]] = ...,
     continuous: dict[str, tuple[float, float]] = ...,
 ) -> dict[str, Any]: ...
+def roles(
+    names: list[str],
+    numeric: list[bool],
+    states: list[str] | None = ...,
+    actions: list[str] | None = ...,
+    trajectory: str | None = ...,
+    step: str | None = ...,
+    group: str | None = ...,
+) -> tuple[list[tuple[str, str, str]], list[str]]: ...
 def clean(
     columns: dict[str, Any],
     params_json: str,

@@ -10,11 +10,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._concord import InputError
+import warnings
 
-# The default roles of columns, as `concord` on the command line picks them.
-TRAJECTORY_NAMES = ("trajectory", "traj", "episode", "demo")
-STEP_NAMES = ("step", "t", "timestep")
+from ._concord import InputError
+from ._concord import roles as roles_of
+
 U32_MAX = 2**32 - 1
 
 
@@ -92,57 +92,31 @@ def index_column(data: Any, kind: str, name: str) -> np.ndarray:
     return values.astype(np.uint32)
 
 
-def pick(names: list[str], wanted: str | Sequence[str] | None, role: str) -> list[str] | None:
-    """Columns asked for: names, or a prefix ending in '*'; None when not given."""
-    if wanted is None:
-        return None
-    if isinstance(wanted, str):
-        if wanted.endswith("*"):
-            found = [n for n in names if n.startswith(wanted[:-1])]
-            if not found:
-                raise InputError(f"no {role} column starts with '{wanted[:-1]}'; available: {', '.join(names)}")
-            return found
-        wanted = [w.strip() for w in wanted.split(",")]
-    missing = [w for w in wanted if w not in names]
-    if missing:
-        raise InputError(f"unknown column '{missing[0]}'; available: {', '.join(names)}")
-    return list(wanted)
-
-
-def optional(names: list[str], wanted: str | None | bool, defaults: Sequence[str]) -> str | None:
-    """The episode or step column: named, False for none, None for the conventional name."""
-    if wanted is False:
-        return None
-    if wanted is None:
-        return next((n for n in names if n in defaults), None)
-    if wanted not in names:
-        raise InputError(f"unknown column '{wanted}'; available: {', '.join(names)}")
-    return wanted
-
-
 class Layout:
-    """Which columns of a table are states, actions, episode and step."""
+    """Which columns of a table are states, actions, episode, step and group: decided by the
+    Rust core exactly as for a file (the same names, the same errors, the same guesses)."""
 
-    def __init__(self, data: Any, states=None, actions=None, episode=None, step=None):
+    def __init__(self, data: Any, states=None, actions=None, episode=None, step=None, group=None):
         self.kind = kind_of(data)
         names = column_names(data, self.kind)
-        self.episode = optional(names, episode, TRAJECTORY_NAMES)
-        self.step = optional(names, step, STEP_NAMES)
-        meta = {self.episode, self.step}
-        action_names = pick(names, actions, "action")
-        if action_names is None:
-            action_names = [n for n in names if n.startswith(("action", "a_")) and n not in meta]
-            if not action_names:
-                action_names = [names[-1]] if names and names[-1] not in meta else []
-        state_names = pick(names, states, "state")
-        if state_names is None:
-            state_names = [n for n in names if n not in meta and n not in action_names]
-        if not state_names:
-            raise InputError("no state columns (name them with states=...)")
-        if not action_names:
-            raise InputError("no action columns (name them with actions=...)")
-        self.states = state_names
-        self.actions = action_names
+        numeric = [raw_column(data, self.kind, n).dtype.kind in "fiub" for n in names]
+        roles, self.warnings = roles_of(
+            names,
+            numeric,
+            states=_names(states),
+            actions=_names(actions),
+            trajectory=_role(episode),
+            step=_role(step),
+            group=_role(group),
+        )
+        for warning in self.warnings:
+            warnings.warn(warning, stacklevel=3)
+        used = lambda role: [name for name, r, _ in roles if r == role]  # noqa: E731
+        self.states = used("state")
+        self.actions = used("action")
+        self.episode = next(iter(used("trajectory")), None)
+        self.step = next(iter(used("step")), None)
+        self.group = next(iter(used("group")), None)
 
     def arrays(self, data: Any) -> dict:
         """What the Rust core takes: C-contiguous float64 matrices, names, uint32 ids."""
@@ -159,7 +133,36 @@ class Layout:
             "action_names": list(self.actions),
             "trajectory": None if self.episode is None else index_column(data, self.kind, self.episode),
             "step": None if self.step is None else index_column(data, self.kind, self.step),
+            "group": None if self.group is None else group_column(data, self.kind, self.group),
         }
+
+
+def group_column(data: Any, kind: str, name: str) -> np.ndarray:
+    """A group (task) column: integer ids, or task names numbered by first appearance."""
+    values = raw_column(data, kind, name)
+    if values.dtype.kind in "fiu":
+        return index_column(data, kind, name)
+    _, first, inverse = np.unique(values.astype(str), return_index=True, return_inverse=True)
+    # Ids in order of first appearance, as a file's text group column gets them.
+    rank = np.empty(len(first), dtype=np.uint32)
+    rank[np.argsort(first)] = np.arange(len(first), dtype=np.uint32)
+    return rank[inverse]
+
+
+def _names(value):
+    """A list of column names (or a comma-separated string, or a 'prefix*') for the core."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",")]
+    return list(value)
+
+
+def _role(value):
+    """An optional column for the core: None (automatic), '' (none) or its name."""
+    if value is False:
+        return ""
+    return value
 
 
 def with_columns(data: Any, kind: str, replace: dict[str, np.ndarray]) -> Any:

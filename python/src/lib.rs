@@ -10,8 +10,8 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 
 use concord::{
-    ActionDim, ActionSpace, CleanParams, Cleaner, Cleaning, Columns, ConflictParams, Dataset,
-    Matrix, OptionalColumn, Progress, ReadOptions, Silent, Table,
+    ActionDim, ActionSpace, CleanParams, Cleaner, Cleaning, ColumnUse, Columns, ConflictParams,
+    Dataset, Matrix, OptionalColumn, Progress, ReadOptions, Silent, Table, table_roles,
 };
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
@@ -148,6 +148,7 @@ struct Arrays<'py> {
     action_names: Vec<String>,
     trajectory: Option<PyReadonlyArray1<'py, u32>>,
     step: Option<PyReadonlyArray1<'py, u32>>,
+    group: Option<PyReadonlyArray1<'py, u32>>,
 }
 
 impl Arrays<'_> {
@@ -164,6 +165,7 @@ impl Arrays<'_> {
             action_names: self.action_names.clone(),
             trajectory: ids(&self.trajectory)?,
             step: ids(&self.step)?,
+            group: ids(&self.group)?,
             action_dims,
         })
     }
@@ -184,6 +186,7 @@ fn dataset_dict<'py>(py: Python<'py>, data: &Dataset) -> PyResult<Bound<'py, PyD
     out.set_item("action_names", data.action_names().to_vec())?;
     out.set_item("trajectory", PyArray1::from_slice(py, data.trajectory()))?;
     out.set_item("step", PyArray1::from_slice(py, data.step()))?;
+    out.set_item("group", PyArray1::from_slice(py, data.group()))?;
     out.set_item("row", row_ids(py, data))?;
     out.set_item("action_space", action_space_json(data.action_space()))?;
     Ok(out)
@@ -206,7 +209,7 @@ fn matrix_array<'py>(py: Python<'py>, m: &Matrix) -> PyResult<Bound<'py, PyArray
 // Each argument is a keyword of the Python function.
 #[allow(clippy::too_many_arguments)]
 #[pyfunction]
-#[pyo3(signature = (path, states=None, actions=None, trajectory=None, step=None, discrete=HashMap::new(), continuous=HashMap::new()))]
+#[pyo3(signature = (path, states=None, actions=None, trajectory=None, step=None, group=None, discrete=HashMap::new(), continuous=HashMap::new()))]
 fn read<'py>(
     py: Python<'py>,
     path: PathBuf,
@@ -214,21 +217,77 @@ fn read<'py>(
     actions: Option<Vec<String>>,
     trajectory: Option<String>,
     step: Option<String>,
+    group: Option<String>,
     discrete: HashMap<String, Vec<f64>>,
     continuous: HashMap<String, (f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let options = ReadOptions {
-        states: columns(states),
-        actions: columns(actions),
-        trajectory: optional_column(trajectory),
-        step: optional_column(step),
         action_dims: action_dims(discrete, continuous)?,
-        ..ReadOptions::default()
+        ..role_options(states, actions, trajectory, step, group)
     };
     let data = py
         .detach(|| concord::read(&path, &options))
         .map_err(|e| to_py(e.into()))?;
     dataset_dict(py, &data)
+}
+
+/// The column choices of one call, as the command line's flags give them.
+fn role_options(
+    states: Option<Vec<String>>,
+    actions: Option<Vec<String>>,
+    trajectory: Option<String>,
+    step: Option<String>,
+    group: Option<String>,
+) -> ReadOptions {
+    ReadOptions {
+        states: columns(states),
+        actions: columns(actions),
+        trajectory: optional_column(trajectory),
+        step: optional_column(step),
+        group: optional_column(group),
+        ..ReadOptions::default()
+    }
+}
+
+/// Every column's `(name, role, reason)`, and the guesses to warn about.
+type Roles = (Vec<(String, &'static str, String)>, Vec<String>);
+
+/// The role of every column of a table (its names, and whether each is numeric), decided
+/// as for a file: `[(name, role, reason)]` in column order, and the guesses to warn about.
+#[pyfunction]
+#[pyo3(signature = (names, numeric, states=None, actions=None, trajectory=None, step=None, group=None))]
+fn roles(
+    names: Vec<String>,
+    numeric: Vec<bool>,
+    states: Option<Vec<String>>,
+    actions: Option<Vec<String>>,
+    trajectory: Option<String>,
+    step: Option<String>,
+    group: Option<String>,
+) -> PyResult<Roles> {
+    let options = role_options(states, actions, trajectory, step, group);
+    let (roles, warnings) = table_roles(
+        std::path::Path::new("the table"),
+        &names,
+        &numeric,
+        &options,
+    )
+    .map_err(|e| to_py(e.into()))?;
+    let roles = roles
+        .into_iter()
+        .map(|r| {
+            let role = match r.used_as {
+                ColumnUse::State => "state",
+                ColumnUse::Action => "action",
+                ColumnUse::Trajectory => "trajectory",
+                ColumnUse::Step => "step",
+                ColumnUse::Group => "group",
+                ColumnUse::Unused => "unused",
+            };
+            (r.name, role, r.reason)
+        })
+        .collect();
+    Ok((roles, warnings))
 }
 
 /// `None`: automatic; one name ending in `*`: a prefix; else the names.
@@ -429,6 +488,7 @@ fn _concord(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("REPORT_VERSION", concord::schema::REPORT_VERSION)?;
     m.add_function(wrap_pyfunction!(read, m)?)?;
+    m.add_function(wrap_pyfunction!(roles, m)?)?;
     m.add_function(wrap_pyfunction!(clean, m)?)?;
     m.add_function(wrap_pyfunction!(pairwise_conflicts, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;

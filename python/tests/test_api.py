@@ -214,9 +214,10 @@ def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
         concord.clean(obstacle, actions=["a_x", "a_z"], **FAST)
     with pytest.raises(concord.InputError, match="unknown column 'ep'"):
         concord.clean(obstacle, episode="ep", **FAST)
+    # A text column has no role by default (as in a file); named as a state, it is an error.
     text = obstacle.astype({"x": str})
     with pytest.raises(concord.InputError, match="column 'x'"):
-        concord.clean(text, **FAST)
+        concord.clean(text, states=["x", "y"], **FAST)
     negative = obstacle.astype({"trajectory": "int64"})
     negative.loc[3, "trajectory"] = -1
     with pytest.raises(concord.InputError, match=r"column 'trajectory', row 3"):
@@ -226,6 +227,41 @@ def test_missing_column_and_wrong_dtype_raise_naming_the_column(obstacle):
     )
     with pytest.raises(concord.InputError, match=r"column 'a_x', row 5"):
         concord.clean(nullable, **FAST)
+
+
+def test_lerobot_names_get_the_files_roles_and_tasks_never_conflict(obstacle):
+    """A DataFrame with LeRobot's column names gets the roles a file with them gets (the
+    same Rust code decides), and rows of different tasks are never compared."""
+    df = pd.DataFrame(
+        {
+            "index": np.arange(len(obstacle)),
+            "episode_index": obstacle["trajectory"],
+            "frame_index": obstacle["step"],
+            "timestamp": obstacle["step"] / 10.0,
+            "task_index": np.zeros(len(obstacle), dtype=np.int64),
+            "observation.state.x": obstacle["x"],
+            "observation.state.y": obstacle["y"],
+            "action.a_x": obstacle["a_x"],
+            "action.a_y": obstacle["a_y"],
+            "next.done": np.zeros(len(obstacle), dtype=bool),
+        }
+    )
+    one_task = concord.find_conflicts(df, seed=3)
+    assert one_task["episode"].tolist() == obstacle["trajectory"].tolist()
+    assert {"class_action.a_x", "class_action.a_y"} <= set(one_task.columns)
+    cleaned, report = concord.clean(df, seed=3)
+    assert len(report.changes) > 0, "the fixture conflicts"
+    assert set(report.changes["dimension"]) <= {"action.a_x", "action.a_y"}
+    assert list(cleaned.columns) == list(df.columns)
+    # The same rows and the same cleaning as the file's own column names give.
+    plain, plain_report = concord.clean(obstacle, seed=3)
+    assert len(report.changes) == len(plain_report.changes)
+    # Every episode its own task: nothing conflicts, nothing changes.
+    apart = df.assign(task_index=df["episode_index"])
+    cleaned, report = concord.clean(apart, seed=3)
+    assert len(report.changes) == 0
+    cleaned, report = concord.clean(apart, group=False, seed=3)
+    assert len(report.changes) > 0
 
 
 def test_bad_settings_raise_value_errors():

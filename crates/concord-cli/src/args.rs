@@ -30,7 +30,7 @@ pub struct DataArgs {
     #[arg(long, value_name = "COL")]
     pub step: Option<String>,
     /// Group (task) column (default: one named
-    /// task_index/task_id/task, if any; 'none' for no such column).
+    /// task_index/task_id/task/group, if any; 'none' for no such column).
     #[arg(long, value_name = "COL")]
     pub group: Option<String>,
     /// Array names of an .npz archive, e.g. 'states=obs,actions=act,trajectory=episode'

@@ -61,7 +61,9 @@ pub use table::Table;
 /// The library types a [`Cleaning`] and an [`Audit`] hold.
 pub use concord_conflict::ConflictReport;
 /// Reading and writing files: every format `concord-data` knows, and its column options.
-pub use concord_data::io::{Columns, OptionalColumn, ReadOptions, read, write};
+pub use concord_data::io::{
+    ColumnRole, ColumnUse, Columns, OptionalColumn, ReadOptions, read, table_roles, write,
+};
 /// Progress sinks: implement [`Progress`] for a bar; [`Silent`] reports nothing.
 pub use concord_data::progress::{Progress, Silent};
 /// The dataset model and its pieces.

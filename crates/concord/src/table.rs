@@ -21,6 +21,9 @@ pub struct Table {
     pub trajectory: Option<Vec<u32>>,
     /// Step per row; `None`: each row's position within its trajectory.
     pub step: Option<Vec<u32>>,
+    /// Group (task) id per row; `None`: one group. Rows of different groups never
+    /// conflict.
+    pub group: Option<Vec<u32>>,
     /// Action kinds fixed by the caller, by column name; the others are inferred as a
     /// file's are (a column of at most 5 values, each on at least 4 rows on average, is
     /// discrete; else continuous on the data's range).
@@ -45,6 +48,7 @@ impl Table {
             .trajectory
             .unwrap_or_else(|| vec![0; self.states.rows()]);
         let step = self.step.unwrap_or_else(|| steps_within(&trajectory));
+        let group = self.group.unwrap_or_else(|| vec![0; trajectory.len()]);
         // Built once without an action space so every value is checked (and named) before
         // the kinds are inferred from it.
         let checked = Dataset::builder(self.states, self.actions)
@@ -52,6 +56,7 @@ impl Table {
             .action_names(self.action_names)
             .trajectory(trajectory)
             .step(step)
+            .group(group)
             .build()?;
         let inferred = ActionSpace::infer(checked.actions(), &Inference::default())?;
         let dims = checked
@@ -85,6 +90,7 @@ mod tests {
             action_names: vec!["a".into()],
             trajectory: Some((0..actions.len()).map(|i| u32::from(i % 2 == 1)).collect()),
             step: None,
+            group: None,
             action_dims: Vec::new(),
         }
     }

@@ -267,20 +267,30 @@ fn csv_error(path: &Path, e: ::csv::Error) -> DataError {
     }
 }
 
-/// Writes `trajectory,step,<states>,<actions>` with shortest round-trip floats.
+/// Writes `trajectory,step,<states>,<actions>` with shortest round-trip floats, and a
+/// `group` column after `step` when the rows belong to more than one group (task).
 pub(super) fn write(out: &mut impl Write, data: &Dataset) -> std::io::Result<()> {
     let mut writer = ::csv::Writer::from_writer(out);
-    let header = ["trajectory", "step"]
-        .into_iter()
-        .map(str::to_owned)
+    let grouped = data.group().iter().any(|&g| g != data.group()[0]);
+    let ids: &[&str] = if grouped {
+        &["trajectory", "step", "group"]
+    } else {
+        &["trajectory", "step"]
+    };
+    let header = ids
+        .iter()
+        .map(|&s| s.to_owned())
         .chain(data.state_names().iter().cloned())
         .chain(data.action_names().iter().cloned());
     writer.write_record(header)?;
-    let mut fields: Vec<String> = Vec::with_capacity(2 + data.state_dim() + data.action_dim());
+    let mut fields: Vec<String> = Vec::with_capacity(3 + data.state_dim() + data.action_dim());
     for i in 0..data.len() {
         fields.clear();
         fields.push(data.trajectory()[i].to_string());
         fields.push(data.step()[i].to_string());
+        if grouped {
+            fields.push(data.group()[i].to_string());
+        }
         fields.extend(data.states().row(i).iter().map(f64::to_string));
         fields.extend(data.actions().row(i).iter().map(f64::to_string));
         writer.write_record(&fields)?;

@@ -262,6 +262,20 @@ pub fn load(path: impl AsRef<Path>, options: &ReadOptions) -> Result<Loaded, Dat
     Ok(loaded)
 }
 
+/// The role of every column of an in-memory table (a DataFrame), decided exactly as a
+/// file's are: `header` holds the column names, `numeric` whether each holds numbers, and
+/// `source` names the table in errors. Returns the roles in column order and the decisions
+/// that had to be guessed.
+pub fn table_roles(
+    source: &Path,
+    header: &[String],
+    numeric: &[bool],
+    options: &ReadOptions,
+) -> Result<(Vec<ColumnRole>, Vec<String>), DataError> {
+    let layout = select::resolve(source, header, numeric, options)?;
+    Ok((layout.roles, layout.warnings))
+}
+
 /// Writes a dataset atomically; the extension picks the format.
 pub fn write(path: impl AsRef<Path>, data: &Dataset) -> Result<(), DataError> {
     let path = path.as_ref();

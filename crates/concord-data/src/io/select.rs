@@ -30,7 +30,7 @@ const STEP_NAMES: &[&str] = &[
     "step_index",
     "frame",
 ];
-const GROUP_NAMES: &[&str] = &["task_index", "task_id", "task"];
+const GROUP_NAMES: &[&str] = &["task_index", "task_id", "task", "group"];
 const ACTION_PREFIXES: &[&str] = &["action", "a_"];
 /// Where states are named this way (LeRobot, flattened), only these are states by default.
 const STATE_PREFIX: &str = "observation.state";
