@@ -300,11 +300,13 @@ def pairwise_conflicts(
     pruned: float | None = None,
     progress: Progress | bool | None = None,
 ) -> dict:
-    """The Conflict Value Algorithm alone (``concord conflict``): a dict with ``sigma``,
-    ``rows``, ``mode``, ``evaluated_pairs`` and per action column (``dimensions``; ``joint``
-    with ``joint=True``) the ``matrix_mean``, per-row ``point_max``/``point_partner``/
-    ``point_mean`` and the ``top_pairs``. ``pruned``: skip pairs whose state weight is below
-    this tolerance (then every value carries its ``error_bound``).
+    """The Conflict Value Algorithm alone: ``concord conflict --json``'s document (without
+    its ``file``), a dict with ``schema_version``, ``sigma``, ``rows``, ``mode``,
+    ``evaluated_pairs``, per action column (``dimensions``; ``joint`` with ``joint=True``)
+    the ``matrix_mean``, ``max``, per-row ``point_max``/``point_partner``/``point_mean`` and
+    the ``top_pairs``, and ``episode_conflicts`` (which episodes meet head-on, within one
+    task). ``pruned``: skip pairs whose state weight is below this tolerance (then every
+    value carries its ``error_bound``).
     """
     layout = Layout(data, states, actions, episode, step, group)
     params = json.dumps({"sigma": sigma, "top_k": top_k, "joint": joint, "pruned": pruned})

@@ -403,14 +403,13 @@ fn pairwise_conflicts<'py>(
     let settings = params.check().map_err(|e| to_py(e.into()))?;
     let table = columns.table(Vec::new())?;
     let progress = sink(progress);
-    let report = py
-        .detach(|| {
-            let data = table.into_dataset()?;
-            concord::find_pairwise_conflicts(&data, &settings, progress.as_ref())
-        })
-        .map_err(to_py)?;
-    // A report is finite numbers, names and indices.
-    Ok(serde_json::to_string(&report).expect("a conflict report serialises"))
+    py.detach(|| {
+        let data = table.into_dataset()?;
+        let report = concord::find_pairwise_conflicts(&data, &settings, progress.as_ref())?;
+        let episodes = concord::find_episode_conflicts(&data)?;
+        Ok(concord::schema::Conflicts::new(&report, &episodes).to_json())
+    })
+    .map_err(to_py)
 }
 
 /// An interactive session: one pass over the aggregate after every added episode.

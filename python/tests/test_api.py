@@ -334,6 +334,10 @@ def test_pairwise_conflicts_equal_the_clis_conflict_json(obstacle):
     assert done.returncode == 0, done.stderr
     theirs = json.loads(done.stdout)
     mine = concord.pairwise_conflicts(obstacle, top_k=4, joint=True)
+    # The same published document, but for the file name.
+    del theirs["file"]
+    assert mine == theirs
+    assert mine["schema_version"] == 1
     assert mine["evaluated_pairs"] == theirs["evaluated_pairs"]
     for a, b in zip(mine["dimensions"] + [mine["joint"]], theirs["dimensions"] + [theirs["joint"]]):
         for key in ("name", "matrix_mean", "point_max", "point_partner", "point_mean", "top_pairs"):

@@ -41,10 +41,10 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use concord::{CleanParams, ConflictParams, ResolutionKind};
-use concord_conflict::{ConflictPair, ConflictReport, Sigma};
+use concord::{CleanParams, ConflictParams, ResolutionKind, schema};
+use concord_conflict::{ConflictReport, Sigma};
 use concord_data::Dataset;
-use concord_options::{ChannelSummary, CorrectionReport, LabelReason, OptionClass, ScoreStats};
+use concord_options::{CorrectionReport, OptionClass};
 use concord_plot::{
     Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
 };
@@ -100,6 +100,7 @@ fn svg(name: &str) -> String {
 
 #[derive(Serialize)]
 struct Audit<'a> {
+    schema_version: u32,
     file: String,
     rows: usize,
     trajectories: usize,
@@ -132,7 +133,7 @@ struct ConflictDimension<'a> {
     matrix_mean: f64,
     max: f64,
     mean_point_max: f64,
-    top_pairs: &'a [ConflictPair],
+    top_pairs: Vec<schema::Pair>,
 }
 
 #[derive(Serialize)]
@@ -156,7 +157,7 @@ struct ClassSummary<'a> {
     detector: &'a str,
     mean_nn_distance: f64,
     eps: f64,
-    channels: &'a [ChannelSummary],
+    channels: Vec<schema::Channel>,
     would_change: usize,
     classes: Vec<Class<'a>>,
 }
@@ -170,11 +171,11 @@ struct Class<'a> {
     rows: &'a [usize],
     trajectories: &'a [u32],
     fringe_rows: usize,
-    histogram: &'a [Vec<concord_options::HistogramBin>],
+    histogram: Vec<Vec<schema::Bin>>,
     label: &'a [f64],
     rejected: Option<&'a [f64]>,
-    reason: &'a LabelReason,
-    scores: ScoreStats,
+    reason: schema::Reason,
+    scores: schema::Stats,
     would_change: usize,
     changes: Vec<WouldChange<'a>>,
 }
@@ -246,6 +247,7 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
         .collect();
     let figures = figures(&data, &plane, &conflicts, &prediction, report, &membership);
     let audit = Audit {
+        schema_version: schema::AUDIT_VERSION,
         file: args.data.file.display().to_string(),
         rows: data.len(),
         trajectories: data.trajectory_ids().len(),
@@ -366,7 +368,7 @@ fn conflict_summary<'a>(data: &Dataset, report: &'a ConflictReport) -> ConflictS
                 matrix_mean: d.matrix_mean,
                 max: d.max(),
                 mean_point_max: d.point_max.iter().sum::<f64>() / d.point_max.len().max(1) as f64,
-                top_pairs: &d.top_pairs,
+                top_pairs: d.top_pairs.iter().map(Into::into).collect(),
             })
             .collect(),
     }
@@ -401,17 +403,18 @@ fn class_summary<'a>(data: &Dataset, report: &'a CorrectionReport) -> ClassSumma
                     new: ch.new,
                 })
                 .collect();
+            let view = schema::Class::from(c);
             Class {
                 id: c.id,
                 dimensions: &c.dimensions,
                 rows: &c.original_rows,
                 trajectories: &c.trajectories,
                 fringe_rows: c.fringe_rows,
-                histogram: &c.histogram,
+                histogram: view.histogram,
                 label: &c.label,
                 rejected: c.rejected.as_deref(),
-                reason: &c.reason,
-                scores: c.scores,
+                reason: view.reason,
+                scores: view.scores,
                 would_change: changes.len(),
                 changes,
             }
@@ -421,7 +424,7 @@ fn class_summary<'a>(data: &Dataset, report: &'a CorrectionReport) -> ClassSumma
         detector: &report.detector,
         mean_nn_distance: report.mean_nn_distance,
         eps: report.eps,
-        channels: &report.channels,
+        channels: report.channels.iter().map(Into::into).collect(),
         would_change: report.changes.len(),
         classes,
     }

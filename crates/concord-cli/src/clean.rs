@@ -44,13 +44,13 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
+use concord::schema::EpisodeConflicts;
 use concord::{CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind, Selection};
 use concord_data::Dataset;
 use concord_data::io::{Format, create_like_input, encode};
 use concord_options::{
-    CorrectionReport, EpisodeConflict, OptionsError, Outcome, PairRule, Split, Strategy,
-    correction_outcome, dropping_outcome, episode_conflicts, lerobot_episode_indices,
-    mean_step_length, resolve,
+    CorrectionReport, OptionsError, Outcome, PairRule, Split, Strategy, correction_outcome,
+    dropping_outcome, episode_conflicts, lerobot_episode_indices, resolve,
 };
 use serde::Serialize;
 
@@ -182,7 +182,7 @@ struct Summary<'a> {
     before_after: &'a Outcome,
     passes: Vec<f64>,
     resolve: ResolveSummary<'a>,
-    episode_conflicts: &'a [EpisodeConflict],
+    episode_conflicts: &'a [EpisodeConflicts],
 }
 
 #[derive(Serialize)]
@@ -228,7 +228,11 @@ pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
         _ => dropping_outcome(&data, &resolved.dropped_rows, &rule),
     }
     .map_err(options_error)?;
-    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
+    let episodes: Vec<EpisodeConflicts> = episode_conflicts(&data, &rule)
+        .map_err(options_error)?
+        .iter()
+        .map(Into::into)
+        .collect();
     let resolve_summary = ResolveSummary {
         strategy,
         rows_kept: resolved.data.len(),
@@ -395,22 +399,16 @@ fn metric_rule(args: &CleanArgs, data: &Dataset) -> Result<PairRule, CliError> {
             )));
         }
         Some(r) => r,
-        None => default_radius(data)?,
+        None => concord::pair_radius(data)?,
     };
     Ok(PairRule::new(radius, velocity))
-}
-
-/// The metric's default radius: 1.5 x the data's mean step length (0.05 without steps).
-pub(crate) fn default_radius(data: &Dataset) -> Result<f64, CliError> {
-    let step = mean_step_length(data).map_err(options_error)?;
-    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
 }
 
 /// The library's report JSON with the strategy's result and the episode table added.
 fn report_with(
     report: &concord::schema::Report,
     resolve: &ResolveSummary<'_>,
-    episodes: &[EpisodeConflict],
+    episodes: &[EpisodeConflicts],
 ) -> Result<serde_json::Value, CliError> {
     let failed = |e: serde_json::Error| CliError::Output(format!("report JSON: {e}"));
     let mut value = serde_json::to_value(report).map_err(failed)?;
@@ -519,7 +517,7 @@ fn print_resolve(r: &ResolveSummary<'_>) {
 }
 
 /// The most conflicting pairs of episodes (all of them are in the JSON).
-pub(crate) fn print_episode_conflicts(table: &[EpisodeConflict]) {
+pub(crate) fn print_episode_conflicts(table: &[EpisodeConflicts]) {
     const SHOWN: usize = 10;
     if table.is_empty() {
         println!("no two episodes conflict");

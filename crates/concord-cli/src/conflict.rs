@@ -10,13 +10,16 @@
 //!
 //! # `concord conflict --json`
 //!
-//! One JSON object, stable across releases (keys may be added, never removed or renamed).
+//! One JSON object: `file`, then `concord::schema::Conflicts` (versioned by its
+//! `schema_version`, pinned by `fixtures/schema/conflict-v1.json`; keys may be added within
+//! a version, never removed or renamed).
 //! Row indices `i`, `j` and `point_partner` are 0-based positions in the dataset as read;
 //! `original_i`/`original_j` are the rows of the input file they came from.
 //!
 //! | key | type | meaning |
 //! |---|---|---|
 //! | `file` | string | the path as given |
+//! | `schema_version` | integer | `1` |
 //! | `sigma` | number | the kernel width used |
 //! | `rows` | integer | number of state-action pairs `M` |
 //! | `mode` | string | `exact` or `pruned` |
@@ -24,7 +27,7 @@
 //! | `evaluated_pairs` | integer | unordered pairs computed: `M (M - 1) / 2` when exact |
 //! | `dimensions` | array | one object per action column, in column order (below) |
 //! | `joint` | object or null | the same object for the joint measure (`--joint`), else `null` |
-//! | `episode_conflicts` | array | which episodes conflict with which: per pair of trajectories with opposing actions (opposite signs, both of magnitude >= 0.5) at states within 1.5 mean step lengths, `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions`, most pairs first (the library's `episode_conflicts`, as in `concord clean`) |
+//! | `episode_conflicts` | array | which episodes conflict with which: per pair of trajectories with opposing actions (opposite signs, both of magnitude >= 0.5) at states within 1.5 mean step lengths, of one task, `episode`, `other`, `pairs`, `rows`, `other_rows`, `share`, `dimensions`, most pairs first (the library's `episode_conflicts`, as in `concord clean`) |
 //!
 //! Each dimension object:
 //!
@@ -40,15 +43,14 @@
 //! | `error_bound` | object | how far each output may lie below its exact value: `point_max`, `point_mean`, `matrix_mean`, and `exact_above` (top pairs at or above it are exactly the true ones); all 0 when exact |
 
 use clap::Args;
+use concord::schema::{DimensionConflicts, Pair};
 use concord_conflict::{
-    ConflictConfig, ConflictError, ConflictPair, DimensionConflict, Mode, Normalisation, Sigma,
-    Tolerance, conflict_report,
+    ConflictConfig, ConflictError, Mode, Normalisation, Sigma, Tolerance, conflict_report,
 };
-use concord_options::{EpisodeConflict, PairRule, episode_conflicts};
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::clean::{default_radius, options_error, print_episode_conflicts};
+use crate::clean::print_episode_conflicts;
 use crate::{CliError, print_report, progress};
 
 /// Arguments of `concord conflict`.
@@ -75,33 +77,12 @@ pub struct ConflictArgs {
     pruned: Option<f64>,
 }
 
+/// `conflict --json`: the file, then the published [`concord::schema::Conflicts`].
 #[derive(Serialize)]
-struct Output<'a> {
+struct Output {
     file: String,
-    sigma: f64,
-    rows: usize,
-    mode: &'static str,
-    tolerance: Option<f64>,
-    evaluated_pairs: u64,
-    dimensions: Vec<Dimension<'a>>,
-    joint: Option<Dimension<'a>>,
-    episode_conflicts: Vec<EpisodeConflict>,
-}
-
-#[derive(Serialize)]
-struct Dimension<'a> {
     #[serde(flatten)]
-    conflict: &'a DimensionConflict,
-    max: f64,
-}
-
-impl<'a> Dimension<'a> {
-    fn new(conflict: &'a DimensionConflict) -> Self {
-        Self {
-            conflict,
-            max: conflict.max(),
-        }
-    }
+    conflicts: concord::schema::Conflicts,
 }
 
 /// Runs the command; `when` says whether to report progress.
@@ -118,24 +99,10 @@ pub fn run(args: &ConflictArgs, when: progress::When) -> Result<(), CliError> {
     }
     let progress = progress::reporter(when);
     let report = conflict_report(&data, &config, progress.as_ref()).map_err(usage)?;
-    let rule = PairRule::new(default_radius(&data)?, vec![None; data.action_dim()]);
-    let episodes = episode_conflicts(&data, &rule).map_err(options_error)?;
+    let episodes = concord::find_episode_conflicts(&data)?;
     let output = Output {
         file: args.data.file.display().to_string(),
-        sigma: report.sigma.get(),
-        rows: report.rows,
-        mode: match report.mode {
-            Mode::Exact => "exact",
-            Mode::Pruned { .. } => "pruned",
-        },
-        tolerance: match report.mode {
-            Mode::Exact => None,
-            Mode::Pruned { tolerance } => Some(tolerance.get()),
-        },
-        evaluated_pairs: report.evaluated_pairs,
-        dimensions: report.dimensions.iter().map(Dimension::new).collect(),
-        joint: report.joint.as_ref().map(Dimension::new),
-        episode_conflicts: episodes,
+        conflicts: concord::schema::Conflicts::new(&report, &episodes),
     };
     print_report(args.json, &output, print_text)
 }
@@ -193,9 +160,10 @@ pub(crate) fn usage(e: ConflictError) -> CliError {
     }
 }
 
-fn print_text(out: &Output<'_>) {
+fn print_text(output: &Output) {
+    let out = &output.conflicts;
     let all_pairs = (out.rows as u64) * (out.rows as u64).saturating_sub(1) / 2;
-    println!("{}", out.file);
+    println!("{}", output.file);
     println!(
         "  {} rows, sigma {}, {} of {} pairs evaluated ({})",
         out.rows,
@@ -214,30 +182,30 @@ fn print_text(out: &Output<'_>) {
         "  {:<16} {:>12} {:>12} {:>12}",
         "dimension", "matrix mean", "max", bound_header
     );
-    let dims: Vec<&Dimension<'_>> = out.dimensions.iter().chain(&out.joint).collect();
+    let dims: Vec<&DimensionConflicts> = out.dimensions.iter().chain(&out.joint).collect();
     for d in &dims {
         let bound = if pruned {
-            number(d.conflict.error_bound.point_max)
+            number(d.error_bound.point_max)
         } else {
             String::new()
         };
         println!(
             "  {:<16} {:>12} {:>12} {:>12}",
-            d.conflict.name,
-            number(d.conflict.matrix_mean),
+            d.name,
+            number(d.matrix_mean),
             number(d.max),
             bound
         );
     }
     for d in &dims {
         println!();
-        print_pairs(&d.conflict.name, &d.conflict.top_pairs);
+        print_pairs(&d.name, &d.top_pairs);
     }
     println!();
     print_episode_conflicts(&out.episode_conflicts);
 }
 
-fn print_pairs(name: &str, pairs: &[ConflictPair]) {
+fn print_pairs(name: &str, pairs: &[Pair]) {
     if pairs.is_empty() {
         println!("  {name}: no conflicting pairs");
         return;

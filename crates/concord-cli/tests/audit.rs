@@ -110,21 +110,101 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
 
     let json: Value =
         serde_json::from_str(&std::fs::read_to_string(report.join("audit.json")).unwrap()).unwrap();
-    for key in [
-        "file",
-        "rows",
-        "trajectories",
-        "state_columns",
-        "action_columns",
-        "plot_axes",
-        "conflict",
-        "uncertainty",
-        "option_classes",
-        "points",
-        "files",
-    ] {
-        assert!(json.get(key).is_some(), "audit.json has no key {key}");
-    }
+    // The published schema (docs/audit.md), pinned: every key, nothing renamed or lost.
+    let keys = |v: &Value| -> BTreeSet<String> { v.as_object().unwrap().keys().cloned().collect() };
+    let set =
+        |names: &[&str]| -> BTreeSet<String> { names.iter().map(|s| (*s).to_owned()).collect() };
+    assert_eq!(json["schema_version"], 1);
+    assert_eq!(
+        keys(&json),
+        set(&[
+            "schema_version",
+            "file",
+            "rows",
+            "trajectories",
+            "state_columns",
+            "action_columns",
+            "plot_axes",
+            "conflict",
+            "uncertainty",
+            "option_classes",
+            "points",
+            "files",
+        ])
+    );
+    let dimension = &json["conflict"]["dimensions"][0];
+    assert_eq!(
+        keys(dimension),
+        set(&[
+            "name",
+            "action_range",
+            "matrix_mean",
+            "max",
+            "mean_point_max",
+            "top_pairs"
+        ])
+    );
+    assert_eq!(
+        keys(&dimension["top_pairs"][0]),
+        set(&[
+            "i",
+            "j",
+            "conflict",
+            "original_i",
+            "original_j",
+            "trajectory_i",
+            "trajectory_j"
+        ])
+    );
+    let classes = &json["option_classes"];
+    assert_eq!(
+        keys(classes),
+        set(&[
+            "detector",
+            "mean_nn_distance",
+            "eps",
+            "channels",
+            "would_change",
+            "classes"
+        ])
+    );
+    assert_eq!(
+        keys(&classes["channels"][0]),
+        set(&[
+            "dimensions",
+            "threshold",
+            "selected",
+            "hysteresis_added",
+            "clusters",
+            "classes",
+            "changed"
+        ])
+    );
+    assert_eq!(
+        keys(&classes["classes"][0]),
+        set(&[
+            "id",
+            "dimensions",
+            "rows",
+            "trajectories",
+            "fringe_rows",
+            "histogram",
+            "label",
+            "rejected",
+            "reason",
+            "scores",
+            "would_change",
+            "changes",
+        ])
+    );
+    assert_eq!(
+        keys(&classes["classes"][0]["scores"]),
+        set(&["min", "mean", "max"])
+    );
+    assert_eq!(
+        keys(&classes["classes"][0]["histogram"][0][0]),
+        set(&["low", "high", "count"])
+    );
     assert_eq!(json["rows"], 1027);
     assert_eq!(json["trajectories"], 20);
     assert_eq!(json["action_columns"], serde_json::json!(["a_x", "a_y"]));

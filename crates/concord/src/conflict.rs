@@ -4,6 +4,7 @@
 use concord_conflict::{ConflictConfig, ConflictReport, Mode, Sigma, Tolerance, conflict_report};
 use concord_data::Dataset;
 use concord_data::progress::Progress;
+use concord_options::{EpisodeConflict, PairRule, episode_conflicts, mean_step_length};
 use serde::{Deserialize, Serialize};
 
 use crate::{ConfigError, Error};
@@ -80,6 +81,20 @@ impl ConflictSettings {
 }
 
 const STEP: &str = "measuring pairwise conflicts";
+
+/// The radius of the judge's opposing pairs on normalised states: 1.5 mean step lengths
+/// of the data's own trajectories (0.05 when no trajectory has two rows).
+pub fn pair_radius(data: &Dataset) -> Result<f64, Error> {
+    let step = mean_step_length(data).map_err(|e| Error::options("measuring step lengths", e))?;
+    Ok(if step > 0.0 { 1.5 * step } else { 0.05 })
+}
+
+/// Which episodes conflict with which, and how strongly: opposing pairs within
+/// [`pair_radius`] of each other, in any action column, of different episodes of one task.
+pub fn find_episode_conflicts(data: &Dataset) -> Result<Vec<EpisodeConflict>, Error> {
+    let rule = PairRule::new(pair_radius(data)?, vec![None; data.action_dim()]);
+    episode_conflicts(data, &rule).map_err(|e| Error::options("summarising episodes", e))
+}
 
 /// The Conflict Value Algorithm over `data`: per action column the matrix mean, per-row
 /// maxima and means, and the most conflicting pairs.

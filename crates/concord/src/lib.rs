@@ -50,7 +50,9 @@ mod table;
 
 pub use audit::{Audit, fit_predict};
 pub use clean::{Cleaning, Pass, RowConflicts, Session};
-pub use conflict::{ConflictParams, ConflictSettings, find_pairwise_conflicts};
+pub use conflict::{
+    ConflictParams, ConflictSettings, find_episode_conflicts, find_pairwise_conflicts, pair_radius,
+};
 pub use error::{ConfigError, Error};
 pub use params::{
     CONSENSUS_SEEDS, CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind,

@@ -8,16 +8,28 @@
 //! |---|---|---|
 //! | `<out>.report.json` of `concord clean` | [`Report`] | [`REPORT_VERSION`] |
 //! | `<out>.changes.csv` of `concord clean` | [`write_changes_csv`] | header `row,trajectory,dimension,old,new,cluster` |
+//! | `concord conflict --json` | [`Conflicts`] (with `file` first) | [`CONFLICT_VERSION`] |
+//! | `audit.json` of `concord audit` | the CLI's `Audit`, of this module's parts | [`AUDIT_VERSION`] |
 
 use std::io::Write;
 
-use concord_options::{ChannelSummary, CorrectionReport, LabelReason, OptionClass};
+use concord_conflict::{ConflictPair, ConflictReport, DimensionConflict, Mode};
+use concord_options::{
+    ChannelSummary, CorrectionReport, EpisodeConflict, LabelReason, OptionClass,
+};
 use serde::Serialize;
 
 use crate::CleanParams;
 
 /// Version of [`Report`].
 pub const REPORT_VERSION: u32 = 1;
+
+/// The version of [`Conflicts`] (`concord conflict --json`).
+pub const CONFLICT_VERSION: u32 = 1;
+
+/// The version of `concord audit`'s `audit.json` (its document is built by the CLI from
+/// this module's types: [`Pair`], [`Channel`], [`Bin`], [`Reason`], [`Stats`]).
+pub const AUDIT_VERSION: u32 = 1;
 
 /// `report.json`: what one cleaning found and changed, and the parameters that reproduce it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -392,5 +404,176 @@ fn csv_field(s: &str) -> String {
         format!("\"{}\"", s.replace('"', "\"\""))
     } else {
         s.to_owned()
+    }
+}
+
+/// `concord conflict --json` (and the Python package's `pairwise_conflicts`): the Conflict
+/// Value Algorithm per action column (and joint), and which episodes conflict.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Conflicts {
+    /// [`CONFLICT_VERSION`].
+    pub schema_version: u32,
+    /// The kernel width.
+    pub sigma: f64,
+    /// Rows of the dataset.
+    pub rows: usize,
+    /// `"exact"` or `"pruned"`.
+    pub mode: String,
+    /// The pruning tolerance (pruned mode only).
+    pub tolerance: Option<f64>,
+    /// Unordered pairs evaluated.
+    pub evaluated_pairs: u64,
+    /// One entry per action column, in column order.
+    pub dimensions: Vec<DimensionConflicts>,
+    /// The joint measure over all action columns, when asked for.
+    pub joint: Option<DimensionConflicts>,
+    /// Per pair of conflicting episodes, the most pairs first.
+    pub episode_conflicts: Vec<EpisodeConflicts>,
+}
+
+/// The conflicts of one action column (or `"joint"`); rows are dataset positions.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DimensionConflicts {
+    /// The column's name, or `"joint"`.
+    pub name: String,
+    /// Mean of the whole `M x M` matrix.
+    pub matrix_mean: f64,
+    /// Per row, its largest conflict.
+    pub point_max: Vec<f64>,
+    /// Per row, the row attaining it (`null`: none met).
+    pub point_partner: Vec<Option<usize>>,
+    /// Per row, its mean conflict.
+    pub point_mean: Vec<f64>,
+    /// The most conflicting pairs, highest first.
+    pub top_pairs: Vec<Pair>,
+    /// How far pruned outputs may fall short of the exact values (zeros in exact mode).
+    pub error_bound: ErrorBound,
+    /// The largest per-row conflict.
+    pub max: f64,
+}
+
+/// One conflicting pair `i < j` (dataset positions), with the input rows and trajectories.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Pair {
+    /// The first row.
+    pub i: usize,
+    /// The second row.
+    pub j: usize,
+    /// The pair's conflict value.
+    pub conflict: f64,
+    /// Row `i`'s index in the input.
+    pub original_i: usize,
+    /// Row `j`'s index in the input.
+    pub original_j: usize,
+    /// Row `i`'s trajectory.
+    pub trajectory_i: u32,
+    /// Row `j`'s trajectory.
+    pub trajectory_j: u32,
+}
+
+/// Bounds on pruned mode's outputs (see `concord_conflict::ErrorBound`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ErrorBound {
+    /// For every `point_max`.
+    pub point_max: f64,
+    /// For every `point_mean`.
+    pub point_mean: f64,
+    /// For `matrix_mean`.
+    pub matrix_mean: f64,
+    /// Every pair with a conflict at or above this was evaluated.
+    pub exact_above: f64,
+}
+
+/// Two episodes that conflict, and how strongly.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EpisodeConflicts {
+    /// The lower episode id.
+    pub episode: u32,
+    /// The other episode's id.
+    pub other: u32,
+    /// Opposing pairs between them.
+    pub pairs: usize,
+    /// Rows of `episode` in such a pair.
+    pub rows: usize,
+    /// Rows of `other` in such a pair.
+    pub other_rows: usize,
+    /// Those rows' share of the two episodes' rows.
+    pub share: f64,
+    /// Action columns with such pairs.
+    pub dimensions: Vec<String>,
+}
+
+impl Conflicts {
+    /// The published view of a conflict report and its episode table.
+    pub fn new(report: &ConflictReport, episodes: &[EpisodeConflict]) -> Self {
+        let (mode, tolerance) = match report.mode {
+            Mode::Exact => ("exact", None),
+            Mode::Pruned { tolerance } => ("pruned", Some(tolerance.get())),
+        };
+        Self {
+            schema_version: CONFLICT_VERSION,
+            sigma: report.sigma.get(),
+            rows: report.rows,
+            mode: mode.into(),
+            tolerance,
+            evaluated_pairs: report.evaluated_pairs,
+            dimensions: report.dimensions.iter().map(Into::into).collect(),
+            joint: report.joint.as_ref().map(Into::into),
+            episode_conflicts: episodes.iter().map(Into::into).collect(),
+        }
+    }
+
+    /// Pretty JSON ending in a newline.
+    pub fn to_json(&self) -> String {
+        // Finite numbers, names and indices: always serialisable.
+        serde_json::to_string_pretty(self).expect("conflicts serialise") + "\n"
+    }
+}
+
+impl From<&DimensionConflict> for DimensionConflicts {
+    fn from(d: &DimensionConflict) -> Self {
+        Self {
+            name: d.name.clone(),
+            matrix_mean: d.matrix_mean,
+            point_max: d.point_max.clone(),
+            point_partner: d.point_partner.clone(),
+            point_mean: d.point_mean.clone(),
+            top_pairs: d.top_pairs.iter().map(Into::into).collect(),
+            error_bound: ErrorBound {
+                point_max: d.error_bound.point_max,
+                point_mean: d.error_bound.point_mean,
+                matrix_mean: d.error_bound.matrix_mean,
+                exact_above: d.error_bound.exact_above,
+            },
+            max: d.max(),
+        }
+    }
+}
+
+impl From<&ConflictPair> for Pair {
+    fn from(p: &ConflictPair) -> Self {
+        Self {
+            i: p.i,
+            j: p.j,
+            conflict: p.conflict,
+            original_i: p.original_i,
+            original_j: p.original_j,
+            trajectory_i: p.trajectory_i,
+            trajectory_j: p.trajectory_j,
+        }
+    }
+}
+
+impl From<&EpisodeConflict> for EpisodeConflicts {
+    fn from(e: &EpisodeConflict) -> Self {
+        Self {
+            episode: e.episode,
+            other: e.other,
+            pairs: e.pairs,
+            rows: e.rows,
+            other_rows: e.other_rows,
+            share: e.share,
+            dimensions: e.dimensions.clone(),
+        }
     }
 }

@@ -1,4 +1,5 @@
-//! Pins the published schemas: `report.json` and `changes.csv` of a small fixed cleaning must
+//! Pins the published schemas: `report.json` and `changes.csv` of a small fixed cleaning, and
+//! `conflict --json` of its data, must
 //! equal the golden files in `fixtures/schema/` byte for byte. A refactor in a library crate
 //! that renames, drops or reorders a key fails here; a deliberate change bumps
 //! `schema_version` and re-blesses the files with `CONCORD_BLESS=1 cargo test -p concord
@@ -6,7 +7,9 @@
 
 use std::path::PathBuf;
 
-use concord::{CleanParams, Dataset, DetectorKind, Matrix, ResolutionKind, schema};
+use concord::{
+    CleanParams, ConflictParams, Dataset, DetectorKind, Matrix, ResolutionKind, Silent, schema,
+};
 
 /// Six trajectories across x in [0, 1]; on [0.4, 0.6] the even ones steer -1, the others +1.
 fn two_demonstrators() -> Dataset {
@@ -83,6 +86,24 @@ fn changes_csv_is_pinned() {
     let mut csv = Vec::new();
     cleaning().write_changes_csv(&mut csv).unwrap();
     golden("changes-v1.csv", &String::from_utf8(csv).unwrap());
+}
+
+#[test]
+fn conflict_json_is_pinned() {
+    let data = two_demonstrators();
+    let settings = ConflictParams {
+        top_k: 3,
+        joint: true,
+        ..ConflictParams::default()
+    }
+    .check()
+    .unwrap();
+    let report = concord::find_pairwise_conflicts(&data, &settings, &Silent).unwrap();
+    let episodes = concord::find_episode_conflicts(&data).unwrap();
+    assert!(!episodes.is_empty(), "the fixture's episodes conflict");
+    let conflicts = schema::Conflicts::new(&report, &episodes);
+    assert_eq!(conflicts.schema_version, schema::CONFLICT_VERSION);
+    golden("conflict-v1.json", &conflicts.to_json());
 }
 
 #[test]
