@@ -112,7 +112,14 @@ pub(crate) fn resolve(
             break;
         }
         plan = world.plan(&mut sets, &in_class)?;
-        current = plan.apply(original);
+        current = world.settle(&mut plan)?;
+    }
+    for stretch in &mut plan.stretches {
+        stretch.rewritten = stretch
+            .rows
+            .iter()
+            .filter(|&&r| current.row(r) != original.row(r))
+            .count();
     }
     let names = data.action_names();
     let mut changes = Vec::new();
@@ -363,21 +370,29 @@ impl<'a> World<'a> {
                 if j <= i || !moving[j] || traj[i] == traj[j] {
                     continue;
                 }
-                let (mi, mj) = (&motion[i], &motion[j]);
-                if cosine(mi, mj) > -self.params.opposition {
-                    continue;
-                }
-                // Converging: the relative motion closes the gap `s_j - s_i`.
-                let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
-                    .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
-                    .sum();
-                if closing < 0.0 || (self.map.is_none() && nb.distance == 0.0) {
+                if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
                     pairs.push((i, j));
                 }
             }
         }
         pairs.sort_unstable();
         Ok(pairs)
+    }
+
+    /// Whether rows `i` and `j` (at `distance`, both moving, of different trajectories)
+    /// meet head on under motions `mi`, `mj`: they oppose and converge (their relative
+    /// motion closes the gap `s_j - s_i`).
+    fn meet(&self, i: usize, j: usize, mi: &[f64], mj: &[f64], distance: f64) -> bool {
+        if cosine(mi, mj) > -self.params.opposition {
+            return false;
+        }
+        // Only the components in which the two motions oppose: what both share (the
+        // forward speed of two sidesteps) moves neither towards the other.
+        let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
+            .filter(|&c| mi[c] * mj[c] < 0.0)
+            .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
+            .sum();
+        closing < 0.0 || (self.map.is_none() && distance == 0.0)
     }
 
     /// Classes, options, winners and rewrites for the current membership, from the original
@@ -569,7 +584,6 @@ impl<'a> World<'a> {
             if from == winner {
                 continue;
             }
-            let mut rewritten = 0;
             for &r in rows {
                 // Only what opposes the winner is the conflict; a row that goes forward
                 // like every option keeps its action.
@@ -577,22 +591,12 @@ impl<'a> World<'a> {
                     continue;
                 }
                 let Some(source) = self.source(r, &source_tree, &sources)? else {
+                    plan.stuck.push((r, class_id, from));
                     continue;
                 };
-                let new: Vec<f64> = (0..original.cols())
-                    .map(|k| {
-                        let (own, theirs) = (original.get(r, k), original.get(source, k));
-                        // Within the data's noise of the winner's action: keep the row's own.
-                        if (own - theirs).abs() <= self.tolerance[k] {
-                            own
-                        } else {
-                            theirs
-                        }
-                    })
-                    .collect();
-                if new.iter().zip(original.row(r)).any(|(a, b)| a != b) {
-                    rewritten += 1;
-                    plan.rewrites.push((r, new));
+                let new = self.copied(r, source);
+                if new.as_slice() != original.row(r) {
+                    plan.rewrites.insert(r, new);
                 }
             }
             plan.stretches.push(Stretch {
@@ -603,11 +607,13 @@ impl<'a> World<'a> {
                 rows: rows.clone(),
                 from_option: from,
                 to_option: winner,
-                rewritten,
+                // Counted once the rewrites have settled.
+                rewritten: 0,
             });
         }
         Ok(Some(PlannedClass {
             rows: class_rows,
+            directions,
             fill,
             options,
             winner,
@@ -616,6 +622,111 @@ impl<'a> World<'a> {
 }
 
 impl World<'_> {
+    /// Row `source`'s joint action for row `r`: a value already within the data's noise of
+    /// the source's keeps the row's own.
+    fn copied(&self, r: usize, source: usize) -> Vec<f64> {
+        let original = self.data.actions();
+        (0..original.cols())
+            .map(|k| {
+                let (own, theirs) = (original.get(r, k), original.get(source, k));
+                if (own - theirs).abs() <= self.tolerance[k] {
+                    own
+                } else {
+                    theirs
+                }
+            })
+            .collect()
+    }
+
+    /// Settles the rewrites around the rows that cannot follow their class' winner (no
+    /// winner's row near them to copy): such a row keeps its action, so a row that would
+    /// meet it head on follows its way instead (its own original action when that already
+    /// does, else the nearest demonstrated one that does), and so on outwards, one row at a
+    /// time in a fixed order. The winner's region then ends in a cut the data itself
+    /// shows (at 500 demonstrations, the obstacle's edge) rather than in pairs no rewrite
+    /// can resolve. Only rows of the stuck row's class, or of none, follow it; those that
+    /// leave their original for the stuck row's option become stretches of that class.
+    /// Returns the actions after the rewrites.
+    fn settle(&self, plan: &mut Plan) -> Result<Matrix, OptionsError> {
+        let original = self.data.actions();
+        let mut current = plan.apply(original);
+        let original_motion = self.motions(original);
+        let mut motion = self.motions(&current);
+        let mut owner: Vec<Option<usize>> = vec![None; current.rows()];
+        for (c, class) in plan.classes.iter().enumerate() {
+            class.rows.iter().for_each(|&r| owner[r] = Some(c));
+        }
+        let mut holder: Vec<Option<(usize, usize)>> = vec![None; current.rows()];
+        let mut queue = std::collections::VecDeque::new();
+        for &(r, class, option) in &plan.stuck {
+            holder[r] = Some((class, option));
+            queue.push_back(r);
+        }
+        let traj = self.data.trajectory();
+        let mut held = Vec::new();
+        while let Some(p) = queue.pop_front() {
+            let Some((class, option)) = holder[p] else {
+                continue;
+            };
+            for nb in self.tree.within(self.states.row(p), self.radius)? {
+                let q = nb.row;
+                let free = holder[q].is_none() && owner[q].is_none_or(|o| o == class);
+                if !free || traj[q] == traj[p] || norm(&motion[q]) < self.moving {
+                    continue;
+                }
+                let (lo, hi) = (p.min(q), p.max(q));
+                if !self.meet(lo, hi, &motion[lo], &motion[hi], nb.distance) {
+                    continue;
+                }
+                let way = &motion[p];
+                let candidates = self
+                    .tree
+                    .within(self.states.row(q), 2.0 * self.radius)?
+                    .into_iter()
+                    .filter(|c| {
+                        norm(&original_motion[c.row]) >= self.moving
+                            && cosine(&original_motion[c.row], way) >= self.params.opposition
+                    })
+                    .map(|c| (c.row, c.distance));
+                let Some(source) = self.likest(q, candidates) else {
+                    continue;
+                };
+                let new = self.copied(q, source);
+                if new.as_slice() == original.row(q) {
+                    plan.rewrites.remove(&q);
+                } else {
+                    if !plan.rewrites.contains_key(&q) {
+                        held.push((q, class, option));
+                    }
+                    plan.rewrites.insert(q, new.clone());
+                }
+                for (k, v) in new.into_iter().enumerate() {
+                    current.set(q, k, v);
+                }
+                motion[q] = self.motion(current.row(q));
+                holder[q] = Some((class, option));
+                queue.push_back(q);
+            }
+        }
+        plan.hold(self, held, &original_motion);
+        Ok(current)
+    }
+
+    /// Of `candidates` (row, distance), the one whose action differs from row `r`'s in the
+    /// fewest dimensions beyond the data's noise, then the nearest, then the lowest row.
+    fn likest(&self, r: usize, candidates: impl Iterator<Item = (usize, f64)>) -> Option<usize> {
+        let actions = self.data.actions();
+        let differing = |s: usize| {
+            (0..actions.cols())
+                .filter(|&k| (actions.get(r, k) - actions.get(s, k)).abs() > self.tolerance[k])
+                .count()
+        };
+        candidates
+            .map(|(s, d)| (differing(s), d, s))
+            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
+            .map(|(_, _, s)| s)
+    }
+
     /// The winner's row whose action replaces row `r`'s: among the winner's rows within twice
     /// the conflict radius (none when there is none: no row is given an action demonstrated
     /// far from its state), the one that differs from `r`'s own
@@ -628,17 +739,10 @@ impl World<'_> {
         sources: &[usize],
     ) -> Result<Option<usize>, OptionsError> {
         let candidates = tree.within(self.states.row(r), 2.0 * self.radius)?;
-        let actions = self.data.actions();
-        let differing = |s: usize| {
-            (0..actions.cols())
-                .filter(|&k| (actions.get(r, k) - actions.get(s, k)).abs() > self.tolerance[k])
-                .count()
-        };
-        Ok(candidates
-            .iter()
-            .map(|nb| (differing(sources[nb.row]), nb.distance, sources[nb.row]))
-            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
-            .map(|(_, _, s)| s))
+        Ok(self.likest(
+            r,
+            candidates.iter().map(|nb| (sources[nb.row], nb.distance)),
+        ))
     }
 }
 
@@ -647,10 +751,73 @@ impl World<'_> {
 struct Plan {
     classes: Vec<PlannedClass>,
     stretches: Vec<Stretch>,
-    rewrites: Vec<(usize, Vec<f64>)>,
+    rewrites: std::collections::BTreeMap<usize, Vec<f64>>,
+    /// Rows that oppose their class' winner with no winner's row near them to copy: row,
+    /// class, the option it keeps.
+    stuck: Vec<(usize, usize, usize)>,
 }
 
 impl Plan {
+    /// Records the rows `settle` moved to a stuck row's option (row, class, option): they
+    /// join the class and form stretches (runs of consecutive steps per trajectory) from
+    /// the option their original motion follows to the one they now hold.
+    fn hold(
+        &mut self,
+        world: &World<'_>,
+        mut held: Vec<(usize, usize, usize)>,
+        motion: &[Vec<f64>],
+    ) {
+        let (traj, step) = (world.data.trajectory(), world.data.step());
+        held.sort_by_key(|&(r, class, _)| (class, traj[r], step[r], r));
+        let mut runs: Vec<Vec<(usize, usize, usize)>> = Vec::new();
+        for h in held {
+            match runs.last_mut() {
+                Some(run) if Self::continues(world, run[run.len() - 1], h) => run.push(h),
+                _ => runs.push(vec![h]),
+            }
+        }
+        for run in runs {
+            let (first, class_id, to) = run[0];
+            let class = &mut self.classes[class_id];
+            let rows: Vec<usize> = run.iter().map(|h| h.0).collect();
+            let from = mean_of(rows.iter().map(|&r| motion[r].as_slice()), world.motion_dim);
+            let from = (0..class.directions.len())
+                .max_by(|&a, &b| {
+                    cosine(&from, &class.directions[a])
+                        .total_cmp(&cosine(&from, &class.directions[b]))
+                        .then(b.cmp(&a))
+                })
+                .unwrap_or(class.winner);
+            class.rows.extend(&rows);
+            class.rows.sort_unstable();
+            class.rows.dedup();
+            self.stretches.push(Stretch {
+                class: class_id,
+                trajectory: traj[first],
+                first_step: step[first],
+                last_step: step[rows[rows.len() - 1]],
+                rewritten: 0,
+                rows,
+                from_option: from,
+                to_option: to,
+            });
+        }
+    }
+
+    /// Whether held row `next` continues the run ending in `last`: same class, option and
+    /// trajectory, the next step.
+    fn continues(
+        world: &World<'_>,
+        last: (usize, usize, usize),
+        next: (usize, usize, usize),
+    ) -> bool {
+        let (traj, step) = (world.data.trajectory(), world.data.step());
+        last.1 == next.1
+            && last.2 == next.2
+            && traj[last.0] == traj[next.0]
+            && step[next.0] == step[last.0] + 1
+    }
+
     fn apply(&self, original: &Matrix) -> Matrix {
         let mut out = original.clone();
         for (r, action) in &self.rewrites {
@@ -664,6 +831,8 @@ impl Plan {
 
 struct PlannedClass {
     rows: Vec<usize>,
+    /// Per option, its summed motion.
+    directions: Vec<Vec<f64>>,
     fill: usize,
     options: Vec<BehaviourOption>,
     winner: usize,

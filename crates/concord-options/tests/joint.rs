@@ -69,7 +69,9 @@ proptest! {
             prop_assert!(steps.windows(2).all(|w| w[1] == w[0] + 1), "{:?}", steps);
             prop_assert!(stretch.rows.iter().all(|&r| data.trajectory()[r] == stretch.trajectory));
             let class = &report.classes[stretch.class];
-            prop_assert_eq!(class.winner, Some(stretch.to_option));
+            // To the winner, or (where the winner has no demonstration near to copy) from
+            // the winner to the option its stuck rows keep.
+            prop_assert!(class.winner == Some(stretch.to_option) || class.winner == Some(stretch.from_option));
             prop_assert_ne!(stretch.from_option, stretch.to_option);
         }
         for change in &report.changes {
