@@ -4,7 +4,7 @@
 //! Obstacle2D benchmark-size sets, raw against cleaned, with continuous and rounded actions.
 //!
 //! ```text
-//! cargo run --release -p concord-envs --example resolution -- [tuning|evaluation] [SETS] [bc]
+//! cargo run --release -p concord-envs --example resolution -- [tuning|evaluation] [SETS] [bc [one-sided]]
 //! cargo run --release -p concord-envs --example resolution -- time
 //! ```
 //!
@@ -23,7 +23,9 @@
 //! rows are at most 2% of the conflict set and changes outside it at most 25% of it.
 //! `bc` adds, per set of Obstacle2D with 20 demonstrations, the successes of 25 rollouts of
 //! a clone (default budget) trained raw and cleaned, on the continuous world and with the
-//! clone's actions rounded to {-1, 0, 1} (the discrete world).
+//! clone's actions rounded to {-1, 0, 1} (the discrete world). `one-sided` makes every BC
+//! demonstrator pass on the right: nothing conflicts, so the table shows what a clone of
+//! each set's demonstrators can do at best.
 
 use std::process::ExitCode;
 
@@ -46,6 +48,7 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let tuning = args.iter().any(|a| a == "tuning");
     let bc = args.iter().any(|a| a == "bc");
+    let one_sided = args.iter().any(|a| a == "one-sided");
     if args.iter().any(|a| a == "time") {
         return match time_single_pass() {
             Ok(()) => ExitCode::SUCCESS,
@@ -83,7 +86,13 @@ fn main() -> ExitCode {
         resolution: Resolution::Joint(params),
         ..OptionClassConfig::default()
     };
-    match run(&config, only.as_deref(), tuning, sets, bc) {
+    match run(
+        &config,
+        only.as_deref(),
+        tuning,
+        sets,
+        bc.then_some(one_sided),
+    ) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(err) => {
@@ -136,7 +145,7 @@ fn run(
     only: Option<&str>,
     tuning: bool,
     sets: u64,
-    bc: bool,
+    bc: Option<bool>,
 ) -> Result<bool, Box<dyn std::error::Error>> {
     let split = if tuning { "tuning" } else { "evaluation" };
     println!(
@@ -180,8 +189,8 @@ fn run(
         );
         lines.iter().for_each(|l| println!("{l}"));
     }
-    if bc {
-        all &= bc_table(config, tuning, sets)?;
+    if let Some(one_sided) = bc {
+        all &= bc_table(config, tuning, sets, one_sided)?;
     }
     Ok(all)
 }
@@ -259,6 +268,8 @@ struct Variant {
     noise: f64,
     speed: f64,
     start_x: [f64; 2],
+    /// Every demonstrator passes on the right.
+    one_sided: bool,
 }
 
 impl Variant {
@@ -271,13 +282,19 @@ impl Variant {
             } else {
                 [0.35, 0.65]
             },
+            one_sided: false,
         }
     }
 
     fn demonstrator(self) -> DemonstratorConfig {
+        let sides = if self.one_sided {
+            DemonstratorConfig::fixed(Side::Right)
+        } else {
+            DemonstratorConfig::default()
+        };
         DemonstratorConfig {
             action_noise: self.noise,
-            ..DemonstratorConfig::default()
+            ..sides
         }
     }
 }
@@ -429,11 +446,13 @@ fn judge(
     })
 }
 
-/// Raw against cleaned clones on the Obstacle2D sets of 20 demonstrations.
+/// Raw against cleaned clones on the Obstacle2D sets of 20 demonstrations (all passing on
+/// the right when `one_sided`).
 fn bc_table(
     config: &OptionClassConfig,
     tuning: bool,
     sets: u64,
+    one_sided: bool,
 ) -> Result<bool, Box<dyn std::error::Error>> {
     let bc = BcConfig::default();
     println!(
@@ -442,7 +461,10 @@ fn bc_table(
     );
     let mut all = true;
     for &seed in &seeds(tuning, sets) {
-        let variant = Variant::of(seed);
+        let variant = Variant {
+            one_sided,
+            ..Variant::of(seed)
+        };
         let (env, data) = obstacle(variant, 20, seed, ActionKind::Continuous)?;
         let rounded = Obstacle2D::new(Obstacle2DConfig {
             action_kind: ActionKind::Discrete,

@@ -49,3 +49,34 @@ fn reach3d_evaluation_sets_are_resolved() {
     let ok = runs.iter().filter(|r| r.0).count();
     assert!(ok >= 3, "{ok}/4: {:#?}", runs);
 }
+
+/// At hundreds of demonstrations the winner's region reaches rows with no winner's
+/// demonstration near them to copy (beside the obstacle's edge): those keep their option and
+/// the rows that would meet them head on follow it, so the pass leaves no converging pair,
+/// invents no action, and a second clean changes nothing.
+#[test]
+fn hundreds_of_demonstrations_settle_where_the_winner_cannot_reach() {
+    let env = Obstacle2D::new(Obstacle2DConfig::default()).unwrap();
+    let demonstrator = env.demonstrator(DemonstratorConfig::default()).unwrap();
+    let data = generate_dataset(&env, &demonstrator, 300, 1).unwrap();
+    let cleaned = option_classes(&data, &OptionClassConfig::default(), &Silent).unwrap();
+    let report = &cleaned.report;
+    let held = report
+        .stretches
+        .iter()
+        .filter(|s| report.classes[s.class].winner == Some(s.from_option))
+        .count();
+    let outcome = correction_outcome(
+        &data,
+        &cleaned.data,
+        &conflict_rule(env.spec(), &data).unwrap(),
+    )
+    .unwrap();
+    assert!(
+        held > 0,
+        "no stretch held its option: the case is not exercised"
+    );
+    assert!(outcome.success, "{outcome:?}");
+    let again = option_classes(&cleaned.data, &OptionClassConfig::default(), &Silent).unwrap();
+    assert_eq!(again.data.actions(), cleaned.data.actions());
+}

@@ -590,7 +590,7 @@ impl<'a> World<'a> {
                 if cosine(&motion[r], &directions[winner]) > -self.params.opposition {
                     continue;
                 }
-                let Some(source) = self.source(r, &source_tree, &sources)? else {
+                let Some(source) = self.source(r, &source_tree, &sources, motion)? else {
                     plan.stuck.push((r, class_id, from));
                     continue;
                 };
@@ -674,8 +674,7 @@ impl World<'_> {
                 if !free || traj[q] == traj[p] || norm(&motion[q]) < self.moving {
                     continue;
                 }
-                let (lo, hi) = (p.min(q), p.max(q));
-                if !self.meet(lo, hi, &motion[lo], &motion[hi], nb.distance) {
+                if !self.meet(p, q, &motion[p], &motion[q], nb.distance) {
                     continue;
                 }
                 let way = &motion[p];
@@ -737,11 +736,18 @@ impl World<'_> {
         r: usize,
         tree: &KdTree,
         sources: &[usize],
+        motion: &[Vec<f64>],
     ) -> Result<Option<usize>, OptionsError> {
         let candidates = tree.within(self.states.row(r), 2.0 * self.radius)?;
+        // The source must reverse the row's motion, the conflict's other side: a winner's
+        // row that only goes forward would trade the conflict for a third behaviour.
+        let reverses = |s: usize| cosine(&motion[s], &motion[r]) <= -self.params.opposition;
         Ok(self.likest(
             r,
-            candidates.iter().map(|nb| (sources[nb.row], nb.distance)),
+            candidates
+                .iter()
+                .map(|nb| (sources[nb.row], nb.distance))
+                .filter(|&(s, _)| reverses(s)),
         ))
     }
 }
