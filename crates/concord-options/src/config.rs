@@ -167,7 +167,8 @@ pub enum Resolution {
     /// are regions where demonstrations of different trajectories move in opposing,
     /// converging directions; options are the behaviours of whole trajectory stretches; one
     /// option wins per class by a vote of trajectories, and every rewritten row copies the
-    /// joint action of the nearest row of the winner. Reads none of the detector, threshold,
+    /// joint action of a nearby row of the winner (where there is none, the row keeps its
+    /// action and its neighbours follow it). Reads none of the detector, threshold,
     /// DBSCAN, selector, coupling, replacement, growth or strength settings.
     Joint(JointParams),
     /// The thesis' rule (SPEC §7): a detector's scores, a threshold, DBSCAN and one label

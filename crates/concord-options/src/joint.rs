@@ -8,9 +8,10 @@
 //! 2. **Conflict.** Two rows of different trajectories within `reach` mean step lengths of
 //!    each other (normalised states) conflict when both move (at least `moving` times the
 //!    median motion), their motions oppose (cosine at most `-opposition`) and they converge
-//!    (their relative motion closes the gap between them), so a policy that averages them
-//!    is pulled to the middle and stalls. Scale-free: every bar is a ratio of the data's own
-//!    motions and step lengths, no declared range is read.
+//!    (in the components where their motions oppose, the relative motion closes the gap
+//!    between them), so a policy that averages them is pulled to the middle and stalls.
+//!    Scale-free: every bar is a ratio of the data's own motions and step lengths, no
+//!    declared range is read.
 //! 3. **Classes.** Conflicting rows, and conflicting rows within `reach` of each other, form
 //!    one option class per connected region.
 //! 4. **Options.** Each trajectory's rows in a class form stretches (contiguous steps, gaps
@@ -19,13 +20,19 @@
 //! 5. **Vote.** The option shown by the most trajectories in and around the class (rows
 //!    within `reach` that move its way count for it) wins; ties go to more rows, then to the
 //!    option found first.
-//! 6. **Rewrite.** In every other option's stretch, each row that does not already move the
-//!    winner's way takes the whole joint action of the nearest row (normalised states) of a
-//!    winning stretch. A value already within the data's noise of that action (per
-//!    dimension: the larger of a quarter of its standard deviation and its median change
-//!    between consecutive steps) keeps its own noise.
-//! 7. **Growth.** Conflicts are measured again on the rewritten data; the rows still in
-//!    conflict join (and merge) their classes, and steps 4-6 run again from the original
+//! 6. **Rewrite.** In every other option's stretch, each row that opposes the winner takes
+//!    the whole joint action of a row within twice the conflict radius that moves the
+//!    winner's way and reverses the row's own motion: the one differing in the fewest
+//!    dimensions beyond the data's noise, then the nearest. A value already within the
+//!    data's noise of that action (per dimension: the larger of a quarter of its standard
+//!    deviation and its median change between consecutive steps) keeps its own noise.
+//! 7. **Settle.** A row with no such source keeps its action (it is *stuck*); a row that
+//!    would then meet it head on follows its way instead (its own original action if that
+//!    already does, else the likest demonstrated one within twice the radius that does), and
+//!    so on outwards. The winner's region ends in a cut the data shows, not in pairs no
+//!    rewrite can resolve; rows taken from the winner to the stuck option are stretches too.
+//! 8. **Growth.** Conflicts are measured again on the rewritten data; the rows still in
+//!    conflict join (and merge) their classes, and steps 4-7 run again from the original
 //!    actions, until no conflict is left, nothing new joins, or `rounds` rounds ran.
 
 use concord_cluster::KdTree;

@@ -9,7 +9,9 @@
 //! stretch in the class into options by direction, lets the option shown by the most
 //! trajectories in and around the class win, and rewrites every losing stretch row with the
 //! whole joint action of a nearby row that moves the winner's way (values already within the
-//! data's noise keep their own), growing the classes until no conflict is left. The report
+//! data's noise keep their own). A row with no such row near it keeps its action, and the
+//! rows that would meet it head on follow its way instead, so the winner's region ends in a
+//! cut the data shows. The classes grow until no conflict is left. The report
 //! lists the classes' [`BehaviourOption`]s and winner and every relabelled [`Stretch`].
 //!
 //! With [`Resolution::Thesis`] a pass runs the thesis' six steps (SPEC §7):
