@@ -578,11 +578,9 @@ impl<'a> World<'a> {
                 && best_option(&motion[r]) == Some(winner)
                 && cosine(&motion[r], &directions[winner]) >= self.params.opposition
         };
-        let sources: Vec<usize> = (0..motion.len()).filter(|&r| winner_like(r)).collect();
-        if sources.is_empty() {
+        if !(0..motion.len()).any(winner_like) {
             return Ok(None);
         }
-        let source_tree = KdTree::new(&self.states.select_rows(&sources))?;
         let class_id = plan.classes.len();
         let mut class_rows: Vec<usize> = member.iter().copied().collect();
         class_rows.sort_unstable();
@@ -597,7 +595,11 @@ impl<'a> World<'a> {
                 if cosine(&motion[r], &directions[winner]) > -self.params.opposition {
                     continue;
                 }
-                let Some(source) = self.source(r, &source_tree, &sources, motion)? else {
+                // The source must reverse the row's motion, the conflict's other side: a
+                // winner's row that only goes forward would trade the conflict for a third
+                // behaviour.
+                let reverses = |s: usize| cosine(&motion[s], &motion[r]) <= -self.params.opposition;
+                let Some(source) = self.likest_within(r, |s| winner_like(s) && reverses(s))? else {
                     plan.stuck.push((r, class_id, from));
                     continue;
                 };
@@ -684,26 +686,13 @@ impl World<'_> {
                 if !self.meet(p, q, &motion[p], &motion[q], nb.distance) {
                     continue;
                 }
-                let way = &motion[p];
-                let candidates = self
-                    .tree
-                    .within(self.states.row(q), 2.0 * self.radius)?
-                    .into_iter()
-                    .filter(|c| {
-                        norm(&original_motion[c.row]) >= self.moving
-                            && cosine(&original_motion[c.row], way) >= self.params.opposition
-                    })
-                    .map(|c| (c.row, c.distance));
-                let Some(source) = self.likest(q, candidates) else {
+                let Some(new) = self.following(q, &motion[p], &original_motion)? else {
                     continue;
                 };
-                let new = self.copied(q, source);
                 if new.as_slice() == original.row(q) {
                     plan.rewrites.remove(&q);
                 } else {
-                    if !plan.rewrites.contains_key(&q) {
-                        held.push((q, class, option));
-                    }
+                    held.push((q, class, option));
                     plan.rewrites.insert(q, new.clone());
                 }
                 for (k, v) in new.into_iter().enumerate() {
@@ -718,44 +707,45 @@ impl World<'_> {
         Ok(current)
     }
 
-    /// Of `candidates` (row, distance), the one whose action differs from row `r`'s in the
-    /// fewest dimensions beyond the data's noise, then the nearest, then the lowest row.
-    fn likest(&self, r: usize, candidates: impl Iterator<Item = (usize, f64)>) -> Option<usize> {
+    /// The action row `q` takes to move `way`: its own original when that already does, else
+    /// the likest demonstrated one near it that does.
+    fn following(
+        &self,
+        q: usize,
+        way: &[f64],
+        original_motion: &[Vec<f64>],
+    ) -> Result<Option<Vec<f64>>, OptionsError> {
+        let follows = |s: usize| {
+            norm(&original_motion[s]) >= self.moving
+                && cosine(&original_motion[s], way) >= self.params.opposition
+        };
+        Ok(self.likest_within(q, follows)?.map(|s| self.copied(q, s)))
+    }
+
+    /// The row whose action replaces row `r`'s: among the rows within twice the conflict
+    /// radius that `may` copy (none when there is none: no row is given an action
+    /// demonstrated far from its state), the one whose action differs from `r`'s own in the
+    /// fewest dimensions beyond the data's noise, then the nearest, then the lowest row. So
+    /// a rewrite changes what the conflict is about and keeps what all options share.
+    fn likest_within(
+        &self,
+        r: usize,
+        may: impl Fn(usize) -> bool,
+    ) -> Result<Option<usize>, OptionsError> {
         let actions = self.data.actions();
         let differing = |s: usize| {
             (0..actions.cols())
                 .filter(|&k| (actions.get(r, k) - actions.get(s, k)).abs() > self.tolerance[k])
                 .count()
         };
-        candidates
-            .map(|(s, d)| (differing(s), d, s))
+        Ok(self
+            .tree
+            .within(self.states.row(r), 2.0 * self.radius)?
+            .into_iter()
+            .filter(|nb| may(nb.row))
+            .map(|nb| (differing(nb.row), nb.distance, nb.row))
             .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
-            .map(|(_, _, s)| s)
-    }
-
-    /// The winner's row whose action replaces row `r`'s: among the winner's rows within twice
-    /// the conflict radius (none when there is none: no row is given an action demonstrated
-    /// far from its state), the one that differs from `r`'s own
-    /// action in the fewest dimensions beyond the data's noise, then the nearest. So a
-    /// rewrite changes what the conflict is about and keeps what all options share.
-    fn source(
-        &self,
-        r: usize,
-        tree: &KdTree,
-        sources: &[usize],
-        motion: &[Vec<f64>],
-    ) -> Result<Option<usize>, OptionsError> {
-        let candidates = tree.within(self.states.row(r), 2.0 * self.radius)?;
-        // The source must reverse the row's motion, the conflict's other side: a winner's
-        // row that only goes forward would trade the conflict for a third behaviour.
-        let reverses = |s: usize| cosine(&motion[s], &motion[r]) <= -self.params.opposition;
-        Ok(self.likest(
-            r,
-            candidates
-                .iter()
-                .map(|nb| (sources[nb.row], nb.distance))
-                .filter(|&(s, _)| reverses(s)),
-        ))
+            .map(|(_, _, s)| s))
     }
 }
 
@@ -771,8 +761,8 @@ struct Plan {
 }
 
 impl Plan {
-    /// Records the rows `settle` moved to a stuck row's option (row, class, option): they
-    /// join the class and form stretches (runs of consecutive steps per trajectory) from
+    /// Records the rows `settle` gave a stuck row's option (row, class, option) other than
+    /// their original action: they join the class and form stretches (runs of consecutive steps per trajectory) from
     /// the option their original motion follows to the one they now hold.
     fn hold(
         &mut self,
