@@ -67,15 +67,8 @@ pub fn run() -> Result<(), String> {
     )?;
     let wheel = only_wheel(&wheels)?;
     run_checked(
-        Command::new(&python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--force-reinstall",
-                "--no-deps",
-            ])
+        pip_install(&python)
+            .args(["--force-reinstall", "--no-deps"])
             .arg(&wheel),
     )?;
 
@@ -169,14 +162,7 @@ fn create_venv(venv: &Path, requirements: &[(PathBuf, String)]) -> Result<(), St
     let interpreter = std::env::var("CONCORD_PYTHON").unwrap_or_else(|_| "python3".into());
     run_checked(Command::new(&interpreter).args(["-m", "venv"]).arg(venv))?;
     let python = venv.join("bin").join("python");
-    let mut install = Command::new(&python);
-    install.args([
-        "-m",
-        "pip",
-        "install",
-        "--quiet",
-        "--disable-pip-version-check",
-    ]);
+    let mut install = pip_install(&python);
     let (no_deps, with_deps): (Vec<_>, Vec<_>) = requirements
         .iter()
         .partition(|(path, _)| path.file_name().is_some_and(|n| n == NO_DEPS));
@@ -185,21 +171,24 @@ fn create_venv(venv: &Path, requirements: &[(PathBuf, String)]) -> Result<(), St
     }
     run_checked(&mut install)?;
     for (path, _) in no_deps {
-        run_checked(
-            Command::new(&python)
-                .args([
-                    "-m",
-                    "pip",
-                    "install",
-                    "--quiet",
-                    "--disable-pip-version-check",
-                ])
-                .args(["--no-deps", "-r"])
-                .arg(path),
-        )?;
+        run_checked(pip_install(&python).args(["--no-deps", "-r"]).arg(path))?;
     }
     std::fs::write(venv.join(COMPLETE), "")
         .map_err(|e| format!("{}: {e}", venv.join(COMPLETE).display()))
+}
+
+/// `python -m pip install --quiet --disable-pip-version-check`, to which a call adds what
+/// to install.
+fn pip_install(python: &Path) -> Command {
+    let mut command = Command::new(python);
+    command.args([
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--disable-pip-version-check",
+    ]);
+    command
 }
 
 fn only_wheel(dir: &Path) -> Result<PathBuf, String> {

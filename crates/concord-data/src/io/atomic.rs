@@ -12,30 +12,7 @@ pub fn write_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
 ) -> Result<(), DataError> {
-    let fail = |source| DataError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let temp = tempfile::Builder::new()
-        .prefix(".concord-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(fail)?;
-    {
-        let mut out = BufWriter::new(temp.as_file());
-        fill(&mut out).map_err(fail)?;
-        out.flush().map_err(fail)?;
-    }
-    if let Some(permissions) = final_permissions(path) {
-        temp.as_file().set_permissions(permissions).map_err(fail)?;
-    }
-    temp.as_file().sync_all().map_err(fail)?;
-    temp.persist(path).map_err(|e| fail(e.error))?;
-    Ok(())
+    replace_with(path, |temporary| create_with(temporary, fill))
 }
 
 /// Creates the new file `path` (it must not exist) and writes it through `fill`, flushed and
@@ -84,6 +61,9 @@ pub fn replace_with(
         && let Some(permissions) = final_permissions(path)
     {
         std::fs::set_permissions(&built, permissions).map_err(fail)?;
+    }
+    if path.is_dir() && !built.is_dir() {
+        return Err(fail(std::io::Error::other("a directory is in the way")));
     }
     if path.is_dir() {
         // Move the old directory aside first, so that the rename below cannot fail on a

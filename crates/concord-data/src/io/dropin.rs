@@ -103,11 +103,7 @@ fn action_columns(
             header
                 .iter()
                 .position(|h| h == name)
-                .ok_or_else(|| DataError::UnknownColumn {
-                    path: input.to_path_buf(),
-                    name: name.clone(),
-                    available: header.to_vec(),
-                })
+                .ok_or_else(|| super::unknown_column(input, name, header))
         })
         .collect()
 }
@@ -198,13 +194,7 @@ fn npy_like(
         }
     }
     let dims: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
-    create_with(output, |out| {
-        if single {
-            npy::write_f32(out, &dims, &values)
-        } else {
-            npy::write_f64(out, &dims, &values)
-        }
-    })
+    create_with(output, |out| npy::write_floats(out, &dims, &values, single))
 }
 
 fn npz_like(
@@ -242,11 +232,7 @@ fn npz_like(
                     .compression_method(member.compression());
                 drop(member);
                 zip.start_file(entry.as_str(), options).map_err(zip_error)?;
-                if original.single {
-                    npy::write_f32(&mut zip, &dims, actions.as_slice())?;
-                } else {
-                    npy::write_f64(&mut zip, &dims, actions.as_slice())?;
-                }
+                npy::write_floats(&mut zip, &dims, actions.as_slice(), original.single)?;
             } else {
                 zip.raw_copy_file(member).map_err(zip_error)?;
             }

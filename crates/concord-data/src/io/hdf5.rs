@@ -211,35 +211,7 @@ fn keys(
         })
         .cloned()
         .collect();
-    let unknown = |name: &str, available: &[String]| DataError::UnknownColumn {
-        path: path.to_path_buf(),
-        name: name.to_owned(),
-        available: available.to_vec(),
-    };
-    let states = match &options.states {
-        Columns::Auto => low_dim.clone(),
-        Columns::Names(names) => names
-            .iter()
-            .map(|n| {
-                if low_dim.contains(n) {
-                    Ok(n.clone())
-                } else {
-                    Err(unknown(n, &low_dim))
-                }
-            })
-            .collect::<Result<_, _>>()?,
-        Columns::Prefix(prefix) => {
-            let found: Vec<String> = low_dim
-                .iter()
-                .filter(|k| k.starts_with(prefix.as_str()))
-                .cloned()
-                .collect();
-            if found.is_empty() {
-                return Err(unknown(&format!("{prefix}*"), &low_dim));
-            }
-            found
-        }
-    };
+    let states = options.states.choose(path, &low_dim, || low_dim.clone())?;
     if states.is_empty() {
         return Err(format_error(
             path,
@@ -262,7 +234,7 @@ fn keys(
         }
     };
     if !episode_datasets.contains(&action) {
-        return Err(unknown(&action, &episode_datasets));
+        return Err(super::unknown_column(path, &action, &episode_datasets));
     }
     Ok(Keys {
         states,

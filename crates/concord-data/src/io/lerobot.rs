@@ -237,50 +237,15 @@ fn select_keys(
         .map(|f| f.name().clone())
         .filter(|n| !info.is_media(n))
         .collect();
-    let unknown = |name: &str| DataError::UnknownColumn {
-        path: root.to_path_buf(),
-        name: name.to_owned(),
-        available: fields.clone(),
-    };
-    let keys = |choice: &Columns, default: &str| -> Result<Vec<String>, DataError> {
-        match choice {
-            Columns::Auto => Ok(vec![default.to_owned()]),
-            Columns::Names(names) => names
-                .iter()
-                .map(|n| {
-                    if fields.contains(n) {
-                        Ok(n.clone())
-                    } else {
-                        Err(unknown(n))
-                    }
-                })
-                .collect(),
-            Columns::Prefix(prefix) => {
-                let found: Vec<String> = fields
-                    .iter()
-                    .filter(|f| f.starts_with(prefix.as_str()))
-                    .cloned()
-                    .collect();
-                if found.is_empty() {
-                    Err(unknown(&format!("{prefix}*")))
-                } else {
-                    Ok(found)
-                }
-            }
-        }
-    };
+    let keys =
+        |choice: &Columns, default: &str| choice.choose(root, &fields, || vec![default.to_owned()]);
     let states = keys(&options.states, STATE_FEATURE)?;
     let actions = keys(&options.actions, ACTION_FEATURE)?;
-    for key in states.iter().chain(&actions) {
-        if !fields.contains(key) {
-            return Err(unknown(key));
-        }
-    }
     let optional = |choice: &OptionalColumn, default: &str| -> Result<Option<String>, DataError> {
         match choice {
             OptionalColumn::Absent => Ok(None),
             OptionalColumn::Named(n) if fields.contains(n) => Ok(Some(n.clone())),
-            OptionalColumn::Named(n) => Err(unknown(n)),
+            OptionalColumn::Named(n) => Err(super::unknown_column(root, n, &fields)),
             OptionalColumn::Auto => Ok(fields.iter().any(|f| f == default).then(|| default.into())),
         }
     };

@@ -82,6 +82,40 @@ pub enum Columns {
     Prefix(String),
 }
 
+impl Columns {
+    /// The names chosen among `available` (in the order asked for, a prefix's in the order
+    /// of `available`), `auto` for [`Columns::Auto`]; a name or prefix that matches nothing
+    /// is an [`DataError::UnknownColumn`] of `source` listing what exists.
+    pub(crate) fn choose(
+        &self,
+        source: &Path,
+        available: &[String],
+        auto: impl FnOnce() -> Vec<String>,
+    ) -> Result<Vec<String>, DataError> {
+        let unknown = |name: String| unknown_column(source, &name, available);
+        let known = |names: Vec<String>| match names.iter().find(|n| !available.contains(n)) {
+            Some(n) => Err(unknown(n.clone())),
+            None => Ok(names),
+        };
+        match self {
+            Columns::Auto => known(auto()),
+            Columns::Names(names) => known(names.clone()),
+            Columns::Prefix(prefix) => {
+                let found: Vec<String> = available
+                    .iter()
+                    .filter(|a| a.starts_with(prefix.as_str()))
+                    .cloned()
+                    .collect();
+                if found.is_empty() {
+                    Err(unknown(format!("{prefix}*")))
+                } else {
+                    Ok(found)
+                }
+            }
+        }
+    }
+}
+
 /// An optional column (trajectory id, step).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub enum OptionalColumn {
@@ -299,6 +333,15 @@ pub fn encode<W: std::io::Write + std::io::Seek>(
             "LeRobot datasets and HDF5 files are written back from the file they were read \
              from (same format in and out)",
         )),
+    }
+}
+
+/// `source` has no column (array, key, dataset) `name`; `available` lists those it has.
+pub(crate) fn unknown_column(source: &Path, name: &str, available: &[String]) -> DataError {
+    DataError::UnknownColumn {
+        path: source.to_path_buf(),
+        name: name.to_owned(),
+        available: available.to_vec(),
     }
 }
 

@@ -384,7 +384,22 @@ fn missing<R: Read + Seek>(path: &Path, archive: &ZipArchive<R>, name: &str) -> 
     )
 }
 
-pub(super) fn write_f32(out: impl Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
+/// Writes `values` as a float array of `shape`: 4-byte floats when `single` (the input's
+/// own precision), else 8-byte.
+pub(super) fn write_floats(
+    out: impl Write,
+    shape: &[u64],
+    values: &[f64],
+    single: bool,
+) -> std::io::Result<()> {
+    if single {
+        write_f32(out, shape, values)
+    } else {
+        write_f64(out, shape, values)
+    }
+}
+
+fn write_f32(out: impl Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
     let mut writer = npyz::WriteOptions::new()
         .default_dtype()
         .shape(shape)

@@ -298,11 +298,7 @@ fn position(path: &Path, header: &[String], name: &str) -> Result<usize, DataErr
     header
         .iter()
         .position(|h| h == name)
-        .ok_or_else(|| DataError::UnknownColumn {
-            path: path.to_path_buf(),
-            name: name.to_owned(),
-            available: header.to_vec(),
-        })
+        .ok_or_else(|| super::unknown_column(path, name, header))
 }
 
 fn optional(
@@ -336,11 +332,7 @@ fn chosen_columns(
                 .filter(|&j| header[j].starts_with(prefix.as_str()))
                 .collect();
             if cols.is_empty() {
-                return Err(DataError::UnknownColumn {
-                    path: path.to_path_buf(),
-                    name: format!("{prefix}*"),
-                    available: header.to_vec(),
-                });
+                return Err(super::unknown_column(path, &format!("{prefix}*"), header));
             }
             Ok(cols)
         }
