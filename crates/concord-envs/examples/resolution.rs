@@ -73,6 +73,7 @@ fn main() -> ExitCode {
             "reach" => params.reach = number,
             "opposition" => params.opposition = number,
             "moving" => params.moving = number,
+            "fork" => params.fork = number,
             "max_gap" => params.max_gap = number as u32,
             "rounds" => params.rounds = number as usize,
             "only" => only = Some(value.to_owned()),
@@ -202,14 +203,16 @@ enum Family {
     Obstacle500,
     ObstacleWide,
     Reach,
+    Fork,
 }
 
 impl Family {
-    const ALL: [Family; 4] = [
+    const ALL: [Family; 5] = [
         Family::Obstacle20,
         Family::Obstacle500,
         Family::ObstacleWide,
         Family::Reach,
+        Family::Fork,
     ];
 
     fn name(self) -> &'static str {
@@ -218,6 +221,7 @@ impl Family {
             Family::Obstacle500 => "Obstacle2D, 500 demonstrations",
             Family::ObstacleWide => "Obstacle2D, 9-D states, 7-D actions",
             Family::Reach => "Reach3D, 20 demonstrations",
+            Family::Fork => "Fork (reaching), 2-D or 9-D/7-D",
         }
     }
 
@@ -256,6 +260,18 @@ impl Family {
                 )?;
                 let data = generate_dataset(&env, &demonstrator, 20, seed)?;
                 let rule = conflict_rule(env.spec(), &data)?;
+                (data, rule)
+            }
+            Family::Fork => {
+                let data = fork(seed)?;
+                let data = if (seed / 2).is_multiple_of(2) {
+                    data
+                } else {
+                    widen(&data)?
+                };
+                let mut velocity = vec![Some(0), Some(1)];
+                velocity.resize(data.action_dim(), None);
+                let rule = PairRule::new(1.5 * mean_step_length(&data)?, velocity);
                 (data, rule)
             }
         })
@@ -341,6 +357,63 @@ fn obstacle(
     )?;
     let data = generate_dataset(&env, &demonstrator, n, seed)?;
     Ok((env, data))
+}
+
+/// Fork demonstrations (the `reaching` kind of `cargo xtask bench pipeline`): every
+/// demonstrator moves forward (`+y`) at a shared speed, and from `y = 0.3` to `y = 0.65`
+/// passes an obstacle ahead on the left or the right (a coin per trajectory) by steering
+/// sideways while still moving forward, then goes straight on to `y = 0.95`. The two
+/// branches share their forward motion (cosine of `(±l, f)` between 0.2 and 0.6): a policy
+/// that averages them drives straight into the obstacle. By seed: 20 or 50 demonstrators,
+/// forward speed 0.8/0.9/1.0, lateral 0.55/0.6/0.65/0.7 (above 0.5, so the judge's
+/// per-dimension pairs count it), action noise 0.02/0.05, starts over `x` in `[0.4, 0.6]`;
+/// `2-D` states and actions, or widened to 9-D/7-D ([`widen`]) on every other pair of seeds.
+fn fork(seed: u64) -> Result<Dataset, Box<dyn std::error::Error>> {
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xf0_4c);
+    let demonstrators = [20, 50][((seed / 4) % 2) as usize];
+    let forward: f64 = [0.8, 0.9, 1.0][((seed / 3) % 3) as usize];
+    let lateral: f64 = [0.55, 0.6, 0.65, 0.7][(seed % 4) as usize];
+    let noise: Normal<f64> = Normal::new(0.0, [0.02, 0.05][(seed % 2) as usize])?;
+    let (mut states, mut actions, mut trajectory, mut step) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for t in 0..demonstrators {
+        let side = if rng.random_range(0..2) == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+        let (mut x, mut y): (f64, f64) = (rng.random_range(0.4..0.6), rng.random_range(0.02..0.06));
+        let mut k = 0u32;
+        while y < 0.95 && k < 200 {
+            let lat: f64 = if (0.3..0.65).contains(&y) {
+                side * lateral
+            } else {
+                0.0
+            };
+            let a = [
+                (lat + noise.sample(&mut rng)).clamp(-1.0, 1.0),
+                (forward + noise.sample(&mut rng)).clamp(-1.0, 1.0),
+            ];
+            states.extend_from_slice(&[x, y]);
+            actions.extend_from_slice(&a);
+            trajectory.push(t as u32);
+            step.push(k);
+            x += 0.02 * a[0];
+            y += 0.02 * a[1];
+            k += 1;
+        }
+    }
+    let n = trajectory.len();
+    Ok(
+        Dataset::builder(Matrix::new(n, 2, states)?, Matrix::new(n, 2, actions)?)
+            .trajectory(trajectory)
+            .step(step)
+            .state_names(vec!["x".into(), "y".into()])
+            .action_names(vec!["a_x".into(), "a_y".into()])
+            .build()?,
+    )
 }
 
 /// Obstacle2D data with seven more state features and five more action dimensions, all
