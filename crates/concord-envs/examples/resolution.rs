@@ -16,7 +16,8 @@
 //! the benchmark suite's). Defaults are chosen on tuning sets only. `SETS` (default 20)
 //! runs the first sets of the split. Families: Obstacle2D with 20 and with 500
 //! demonstrations, Obstacle2D with 7 extra state features and 5 extra action dimensions
-//! (smooth functions of the state: arm joint angles, a gripper command), and Reach3D. Each
+//! (smooth functions of the state: arm joint angles, a gripper command), Reach3D, and Fork
+//! (the `reaching` kind: shared forward motion, lateral branches; see [`fork`]). Each
 //! set varies its generator with its seed: action noise 0.02/0.05/0.08, demonstrator speed
 //! 1/0.85/0.7, starts over `[0.4, 0.6]` or `[0.35, 0.65]`; sides are drawn per trajectory.
 //! A set succeeds when no converging opposite pair is left, no row is invented, stalled
@@ -73,7 +74,6 @@ fn main() -> ExitCode {
             "reach" => params.reach = number,
             "opposition" => params.opposition = number,
             "moving" => params.moving = number,
-            "fork" => params.fork = number,
             "max_gap" => params.max_gap = number as u32,
             "rounds" => params.rounds = number as usize,
             "only" => only = Some(value.to_owned()),

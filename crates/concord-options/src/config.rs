@@ -193,10 +193,6 @@ pub struct JointParams {
     /// Both must move: motion at least this fraction of the median motion (in `[0, 1]`).
     /// Default 0.25.
     pub moving: f64,
-    /// A *fork* (two rows that share their neighbourhood's mean motion and branch to
-    /// opposite sides of it) conflicts when each row's motion across that mean flow is at
-    /// least this fraction of its motion (in `[0, 1]`; 1 disables forks). Default 0.4.
-    pub fork: f64,
     /// A trajectory's stretch in a class bridges gaps of up to this many steps. Default 3.
     pub max_gap: u32,
     /// Most growth rounds (at least 1). Default 8.
@@ -209,7 +205,6 @@ impl Default for JointParams {
             reach: 1.5,
             opposition: 0.3,
             moving: 0.25,
-            fork: 0.4,
             max_gap: 3,
             rounds: 8,
         }
@@ -227,9 +222,6 @@ impl JointParams {
         }
         if !(0.0..=1.0).contains(&self.moving) {
             return bad(format!("moving {} is outside [0, 1]", self.moving));
-        }
-        if !(0.0..=1.0).contains(&self.fork) {
-            return bad(format!("fork {} is outside [0, 1]", self.fork));
         }
         if self.rounds == 0 {
             return bad("the joint resolution needs at least one round".into());

@@ -203,9 +203,6 @@ pub(crate) fn resolve(
     })
 }
 
-/// Steps over which a fork's branches are compared (`World::ahead`).
-const FORK_WINDOW: usize = 1;
-
 /// The data's own scales and the motion model, fixed for the whole pass.
 struct World<'a> {
     data: &'a Dataset,
@@ -370,11 +367,6 @@ impl<'a> World<'a> {
         let motion = self.motions(actions);
         let moving: Vec<bool> = motion.iter().map(|m| norm(m) >= self.moving).collect();
         let traj = self.data.trajectory();
-        // Forks are judged on where each demonstrator goes over its next steps: a row that
-        // still goes straight a step before it turns the same way as its neighbour is no
-        // branch of a fork.
-        let ahead = self.ahead(&motion);
-        let flow = self.flows(&ahead, &moving)?;
         let mut pairs = Vec::new();
         for i in 0..actions.rows() {
             if !moving[i] {
@@ -385,10 +377,7 @@ impl<'a> World<'a> {
                 if j <= i || !moving[j] || traj[i] == traj[j] {
                     continue;
                 }
-                if self.meet(i, j, &motion[i], &motion[j], nb.distance)
-                    || (!flow.is_empty()
-                        && self.forks(i, j, &ahead[i], &ahead[j], &flow[i], &flow[j]))
-                {
+                if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
                     pairs.push((i, j));
                 }
             }
@@ -411,66 +400,6 @@ impl<'a> World<'a> {
             .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
             .sum();
         closing < 0.0 || (self.map.is_none() && distance == 0.0)
-    }
-
-    /// Per row, its motion summed over it and its trajectory's next `FORK_WINDOW - 1` steps.
-    fn ahead(&self, motion: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let window = FORK_WINDOW;
-        let mut out = vec![Vec::new(); motion.len()];
-        for rows in &self.trajectories {
-            for (i, &r) in rows.iter().enumerate() {
-                let mut sum = vec![0.0; self.motion_dim];
-                for &q in &rows[i..(i + window).min(rows.len())] {
-                    sum.iter_mut().zip(&motion[q]).for_each(|(s, m)| *s += m);
-                }
-                out[r] = sum;
-            }
-        }
-        out
-    }
-
-    /// Per moving row, the mean motion of the moving rows within the conflict radius (its
-    /// neighbourhood's flow); empty when forks are off or there is no motion map.
-    fn flows(&self, motion: &[Vec<f64>], moving: &[bool]) -> Result<Vec<Vec<f64>>, OptionsError> {
-        if self.params.fork >= 1.0 || self.map.is_none() {
-            return Ok(Vec::new());
-        }
-        let mut flow = vec![Vec::new(); motion.len()];
-        for i in (0..motion.len()).filter(|&i| moving[i]) {
-            let mut sum = vec![0.0; self.motion_dim];
-            for nb in self.tree.within(self.states.row(i), self.radius)? {
-                if moving[nb.row] {
-                    sum.iter_mut()
-                        .zip(&motion[nb.row])
-                        .for_each(|(s, m)| *s += m);
-                }
-            }
-            flow[i] = sum;
-        }
-        Ok(flow)
-    }
-
-    /// Whether rows `i` and `j` (both moving, of different trajectories) are the two
-    /// branches of a fork: both follow their neighbourhoods' mean flow (`fi + fj`), each
-    /// moves across it by at least `fork` of its motion, to opposite sides (the cosine of
-    /// the two cross motions at most `-opposition`), and they converge across it. A policy
-    /// that averages them goes straight on, a motion neither showed; a fast and a slow
-    /// demonstrator going the same way differ along the flow, not across it.
-    fn forks(&self, i: usize, j: usize, mi: &[f64], mj: &[f64], fi: &[f64], fj: &[f64]) -> bool {
-        let axis: Vec<f64> = fi.iter().zip(fj).map(|(a, b)| a + b).collect();
-        let (Some(ci), Some(cj)) = (across(mi, &axis), across(mj, &axis)) else {
-            return false;
-        };
-        if norm(&ci) < self.params.fork * norm(mi) || norm(&cj) < self.params.fork * norm(mj) {
-            return false;
-        }
-        if cosine(&ci, &cj) > -self.params.opposition {
-            return false;
-        }
-        let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
-            .map(|c| (cj[c] - ci[c]) * (self.states.get(j, c) - self.states.get(i, c)))
-            .sum();
-        closing < 0.0
     }
 
     /// Classes, options, winners and rewrites for the current membership, from the original
@@ -549,29 +478,40 @@ impl<'a> World<'a> {
         }
         stretches.sort_by_key(|s| s[0]);
         // Options: stretches whose mean motions point the same way.
-        let (mut directions, mut option_of) = self.options_of(&stretches, motion);
-        // A fork: every stretch follows the class' mean flow, so no two options oppose (or
-        // all are one option by direction); what tells them apart is where they go across
-        // that flow. The class is then judged on the motions across it.
-        let lateral: Vec<Vec<f64>>;
-        let mut motion = motion;
-        let opposed = directions.iter().enumerate().any(|(a, da)| {
-            directions[a + 1..]
-                .iter()
-                .any(|db| cosine(da, db) <= -self.params.opposition)
-        });
-        if !opposed && self.params.fork < 1.0 && self.map.is_some() {
-            let flow = mean_of(
-                stretches.iter().flatten().map(|&r| motion[r].as_slice()),
+        let mut directions: Vec<Vec<f64>> = Vec::new();
+        let mut option_of = Vec::with_capacity(stretches.len());
+        let mut order: Vec<usize> = (0..stretches.len()).collect();
+        order.sort_by_key(|&s| (usize::MAX - stretches[s].len(), stretches[s][0]));
+        let mut assigned = vec![0usize; stretches.len()];
+        for &s in &order {
+            let mean = mean_of(
+                stretches[s].iter().map(|&r| motion[r].as_slice()),
                 self.motion_dim,
             );
-            lateral = motion
+            let best = directions
                 .iter()
-                .map(|m| across(m, &flow).unwrap_or_else(|| vec![0.0; m.len()]))
-                .collect();
-            motion = &lateral;
-            (directions, option_of) = self.options_of(&stretches, motion);
+                .enumerate()
+                .map(|(o, d)| (o, cosine(&mean, d)))
+                .filter(|&(_, c)| c > 0.0)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let o = match best {
+                Some((o, _)) => {
+                    let len = stretches[s].len() as f64;
+                    directions[o]
+                        .iter_mut()
+                        .zip(&mean)
+                        .for_each(|(d, m)| *d += len * m);
+                    o
+                }
+                None => {
+                    let len = stretches[s].len() as f64;
+                    directions.push(mean.iter().map(|m| len * m).collect());
+                    directions.len() - 1
+                }
+            };
+            assigned[s] = o;
         }
+        option_of.extend(assigned);
         if directions.len() < 2 {
             return Ok(None);
         }
@@ -691,49 +631,6 @@ impl<'a> World<'a> {
 }
 
 impl World<'_> {
-    /// Groups stretches into options: stretches whose mean motions (under `motion`) point
-    /// the same way, longest first. Returns each option's summed motion and each stretch's
-    /// option.
-    fn options_of(
-        &self,
-        stretches: &[Vec<usize>],
-        motion: &[Vec<f64>],
-    ) -> (Vec<Vec<f64>>, Vec<usize>) {
-        let mut directions: Vec<Vec<f64>> = Vec::new();
-        let mut order: Vec<usize> = (0..stretches.len()).collect();
-        order.sort_by_key(|&s| (usize::MAX - stretches[s].len(), stretches[s][0]));
-        let mut assigned = vec![0usize; stretches.len()];
-        for &s in &order {
-            let mean = mean_of(
-                stretches[s].iter().map(|&r| motion[r].as_slice()),
-                self.motion_dim,
-            );
-            let best = directions
-                .iter()
-                .enumerate()
-                .map(|(o, d)| (o, cosine(&mean, d)))
-                .filter(|&(_, c)| c > 0.0)
-                .max_by(|a, b| a.1.total_cmp(&b.1));
-            let o = match best {
-                Some((o, _)) => {
-                    let len = stretches[s].len() as f64;
-                    directions[o]
-                        .iter_mut()
-                        .zip(&mean)
-                        .for_each(|(d, m)| *d += len * m);
-                    o
-                }
-                None => {
-                    let len = stretches[s].len() as f64;
-                    directions.push(mean.iter().map(|m| len * m).collect());
-                    directions.len() - 1
-                }
-            };
-            assigned[s] = o;
-        }
-        (directions, assigned)
-    }
-
     /// Row `source`'s joint action for row `r`: a value already within the data's noise of
     /// the source's keeps the row's own.
     fn copied(&self, r: usize, source: usize) -> Vec<f64> {
@@ -1027,17 +924,6 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 
 fn norm(a: &[f64]) -> f64 {
     a.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
-
-/// The part of `m` across `axis` (`m` less its projection on `axis`), when `m` follows
-/// `axis` (positive projection); `None` otherwise or for a zero axis.
-fn across(m: &[f64], axis: &[f64]) -> Option<Vec<f64>> {
-    let n2: f64 = axis.iter().map(|a| a * a).sum();
-    if n2 == 0.0 {
-        return None;
-    }
-    let along = m.iter().zip(axis).map(|(x, a)| x * a).sum::<f64>() / n2;
-    (along > 0.0).then(|| m.iter().zip(axis).map(|(x, a)| x - along * a).collect())
 }
 
 fn cosine(a: &[f64], b: &[f64]) -> f64 {
