@@ -30,7 +30,7 @@ use serde::Serialize;
 pub const HANG: Duration = Duration::from_secs(5);
 
 /// The readers, by file extension.
-pub const READERS: [&str; 4] = ["csv", "json", "npy", "npz"];
+pub const READERS: [&str; 5] = ["csv", "json", "npy", "npz", "hdf5"];
 
 /// What one reader's run found.
 #[derive(Debug, Serialize)]

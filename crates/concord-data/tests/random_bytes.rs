@@ -204,3 +204,17 @@ fn json_larger_than_the_limit_is_refused_unread() {
     let err = read_bytes(dir.path(), "json", text.as_bytes()).unwrap_err();
     assert!(matches!(err, DataError::TooLarge { .. }), "{err}");
 }
+
+/// The inputs `cargo xtask fuzz hdf5` found: a dataset that declares a shape but holds no
+/// values (a panic before), and one that declares 17 GiB (read before, tens of seconds and
+/// gigabytes): both are refused with an error, at the default memory limit.
+#[test]
+fn saved_hdf5_fuzz_inputs_are_refused() {
+    for name in [
+        "crash-hdf5-shape-without-values.hdf5",
+        "hang-hdf5-huge-declared-shape.hdf5",
+    ] {
+        let path = fixtures().join("fuzz").join(name);
+        assert!(io::read(&path, &ReadOptions::default()).is_err(), "{name}");
+    }
+}

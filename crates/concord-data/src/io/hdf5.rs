@@ -25,7 +25,7 @@ use std::path::Path;
 use hdf5_pure::{DType, File};
 
 use super::select::{self, ColumnRole, ColumnUse, Parts};
-use super::{Columns, Loaded, ReadOptions, format_error};
+use super::{Columns, Limits, Loaded, ReadOptions, format_error};
 use crate::{DataError, Dataset, Matrix};
 
 /// The two layouts.
@@ -92,7 +92,7 @@ struct Table {
     values: Vec<f64>,
 }
 
-fn table(path: &Path, file: &File, name: &str) -> Result<Table, DataError> {
+fn table(path: &Path, file: &File, name: &str, limits: &Limits) -> Result<Table, DataError> {
     let err = hdf5_error(path);
     let dataset = file.dataset(name).map_err(&err)?;
     let shape = dataset.shape().map_err(&err)?;
@@ -109,7 +109,23 @@ fn table(path: &Path, file: &File, name: &str) -> Result<Table, DataError> {
     if !is_numeric(&dataset.dtype().map_err(&err)?) {
         return Err(format_error(path, format!("'{name}' is not numeric")));
     }
+    // Checked before reading: a declared shape is only a claim (compressed data can be
+    // far larger than the file, a damaged header far larger still).
+    limits.check(
+        path,
+        (rows as u64).saturating_mul(width as u64).saturating_mul(8),
+    )?;
     let values = dataset.read_f64().map_err(&err)?;
+    // A damaged file can declare one shape and hold another (found by `cargo xtask fuzz`).
+    if rows.checked_mul(width) != Some(values.len()) {
+        return Err(format_error(
+            path,
+            format!(
+                "'{name}' declares shape {shape:?} but holds {} values",
+                values.len()
+            ),
+        ));
+    }
     if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
         return Err(format_error(
             path,
@@ -263,7 +279,12 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
     let mut state_names: Option<Vec<String>> = None;
     let mut action_names: Option<Vec<String>> = None;
     for episode in &episodes {
-        let action = table(path, &file, &format!("{}/{}", episode.group, keys.action))?;
+        let action = table(
+            path,
+            &file,
+            &format!("{}/{}", episode.group, keys.action),
+            &options.limits,
+        )?;
         let n = action.rows;
         let observed = observations(path, &file, kind, &episode.group)?;
         let mut parts = Vec::new();
@@ -273,7 +294,7 @@ pub(super) fn read(path: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
                 Observations::Keys(group) => format!("{group}/{key}"),
                 Observations::Single(name) => name.clone(),
             };
-            let t = table(path, &file, &name)?;
+            let t = table(path, &file, &name, &options.limits)?;
             // Minari stores the final observation too; robomimic one per action.
             let expected = if kind == Kind::Minari { n + 1 } else { n };
             if t.rows != expected {
@@ -406,7 +427,7 @@ pub(super) fn write_back(
     let mut before = Vec::new();
     for episode in &episodes {
         let name = format!("{}/{}", episode.group, keys.action);
-        let t = table(input, &source, &name)?;
+        let t = table(input, &source, &name, &options.limits)?;
         let dtype = source
             .dataset(&name)
             .and_then(|d| d.dtype())
