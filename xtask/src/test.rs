@@ -1,7 +1,7 @@
 //! `cargo xtask test`: every test, Rust and Python, in one command.
 //!
 //! 1. `cargo test --workspace` (which also builds the `concord` binary the Python tests
-//!    compare with);
+//!    compare with, for concord-cli's integration tests);
 //! 2. a Python virtual environment with the pinned `python/requirements-*.txt` (the
 //!    `-nodeps` one installed without dependencies), cached
 //!    under `${XDG_CACHE_HOME:-$HOME/.cache}/concord/venv-<hash of those files>` so a
@@ -35,12 +35,16 @@ pub fn run() -> Result<(), String> {
             .args(["test", "--workspace"])
             .current_dir(&root),
     )?;
-    step("cargo build -p concord-cli");
-    run_checked(
-        Command::new(&cargo)
-            .args(["build", "-p", "concord-cli"])
-            .current_dir(&root),
-    )?;
+    // `cargo test` built the binary for concord-cli's integration tests; a separate
+    // `cargo build -p concord-cli` would resolve features per package and rebuild every
+    // crate below it (minutes on a fresh machine) for the same program.
+    let concord = root.join("target").join("debug").join("concord");
+    if !concord.is_file() {
+        return Err(format!(
+            "{}: cargo test did not build it",
+            concord.display()
+        ));
+    }
 
     let python_dir = root.join("python");
     let requirements = requirement_files(&python_dir)?;
@@ -76,10 +80,7 @@ pub fn run() -> Result<(), String> {
     let status = Command::new(&python)
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(python_dir.join("tests"))
-        .env(
-            "CONCORD_BIN",
-            root.join("target").join("debug").join("concord"),
-        )
+        .env("CONCORD_BIN", &concord)
         // The format tests load local datasets only; never ask the hub.
         .env("HF_HUB_OFFLINE", "1")
         .current_dir(&root)
