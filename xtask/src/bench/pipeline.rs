@@ -34,8 +34,7 @@ use concord_data::io::{ReadOptions, write_with};
 use concord_data::progress::Progress;
 use concord_data::{ActionSpace, Dataset, Matrix, Normaliser};
 use concord_options::{
-    Detector, IterativeCleaner, OptionClassConfig, PairRule, correction_outcome, mean_step_length,
-    option_classes,
+    Detector, IterativeCleaner, OptionClassConfig, PairRule, correction_outcome, option_classes,
 };
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use rand_distr::{Distribution, Normal};
@@ -353,11 +352,9 @@ fn run_case(case: &Case, dir: &Path) -> Result<Value, String> {
     let cleaned = option_classes(&data, &config, &timer).map_err(|e| e.to_string())?;
     let pass = stages.end("option_classes");
     let (_, training, tasks) = timer.state.into_inner().expect("not poisoned");
-    let step = mean_step_length(&data).map_err(|e| e.to_string())?;
-    let rule = PairRule::new(
-        if step > 0.0 { 1.5 * step } else { 0.05 },
-        vec![None; data.action_dim()],
-    );
+    // The judge's rule exactly as `concord clean` builds it.
+    let radius = concord::pair_radius(&data).map_err(|e| e.to_string())?;
+    let rule = PairRule::new(radius, vec![None; data.action_dim()]);
     let outcome = correction_outcome(&data, &cleaned.data, &rule).map_err(|e| e.to_string())?;
     stages.end("before/after metric");
     let output = dir.join(format!("{}.clean.csv", case.name));
