@@ -143,10 +143,6 @@ def walk(f: h5py.File) -> dict:
     return found
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="hdf5-pure 0.47 cannot edit h5py's version-1 object headers in place (docs/formats.md)",
-)
 @pytest.mark.parametrize(
     "name, episode, first",
     [("robomimic.hdf5", "data/demo_{}", 0), ("minari.hdf5", "episode_{}", 0)],

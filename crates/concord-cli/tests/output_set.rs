@@ -132,3 +132,36 @@ fn two_writers_of_one_set_never_interleave() {
         assert_eq!(code, Some(0), "round {round}: {stderr}");
     }
 }
+
+/// An HDF5 file written by h5py is cleaned into an HDF5 copy: the set verifies, differs
+/// from the input only inside the bytes of changed actions, and a second run without
+/// `--force` is refused.
+#[test]
+fn an_hdf5_file_is_cleaned_into_an_hdf5_copy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cleaned.hdf5");
+    let input = fixture("formats/robomimic.hdf5");
+    let args = [
+        "clean".as_ref(),
+        input.as_ref(),
+        "-o".as_ref(),
+        out.as_os_str(),
+    ];
+    let (code, _, stderr) = run(&args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let changes = std::fs::read_to_string(dir.path().join("cleaned.changes.csv")).unwrap();
+    let changed_values = changes.lines().count() - 1;
+    assert!(changed_values > 0);
+    let (a, b) = (std::fs::read(&input).unwrap(), std::fs::read(&out).unwrap());
+    assert_eq!(a.len(), b.len());
+    let differing = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    // robomimic's actions are f64: at most 8 bytes per changed value.
+    assert!(
+        differing > 0 && differing <= 8 * changed_values,
+        "{differing}"
+    );
+    assert_eq!(verify(&out).0, Some(0));
+    let (code, _, stderr) = run(&args);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--force"), "{stderr}");
+}

@@ -184,23 +184,100 @@ fn hdf5_roles_and_rows() {
     }
 }
 
-/// hdf5-pure 0.47 edits in place only files whose objects use version 2 object headers;
-/// h5py's defaults write version 1 headers, so the write-back is refused with an error
-/// that names the file, and no output is left behind. (Known limitation, issue 14 note.)
+/// The number of bytes in which two files of the same length differ.
+fn differing_bytes(a: &Path, b: &Path) -> usize {
+    let (a, b) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(&b).filter(|(x, y)| x != y).count()
+}
+
+/// Cleans `input` with two rows relabelled and checks the output: the input byte for byte
+/// but within the changed action values, which read back as the cleaned actions.
+fn assert_hdf5_write_back(input: &Path, bytes_per_value: usize) {
+    let options = ReadOptions::default();
+    let data = io::read(input, &options).unwrap();
+    let (cleaned, rows) = relabelled(&data);
+    let changed_values: usize = rows
+        .iter()
+        .map(|&i| {
+            let (old, new) = (data.actions().row(i), cleaned.actions().row(i));
+            old.iter().zip(new).filter(|(a, b)| a != b).count()
+        })
+        .sum();
+    assert!(changed_values > 0);
+    let dir = tempfile::tempdir().unwrap();
+    let output = dir.path().join("cleaned.hdf5");
+    io::write_like_input(input, &options, &output, &cleaned).unwrap();
+    let again = io::read(&output, &options).unwrap();
+    assert_eq!(again.actions().as_slice(), cleaned.actions().as_slice());
+    assert_eq!(again.states().as_slice(), data.states().as_slice());
+    let differing = differing_bytes(input, &output);
+    assert!(
+        differing > 0 && differing <= changed_values * bytes_per_value,
+        "{differing} bytes differ for {changed_values} changed values"
+    );
+}
+
+/// h5py writes version 1 object headers and contiguous datasets: the output is the input
+/// with only the changed action values' bytes rewritten (f64 in robomimic, f32 in Minari).
 #[test]
-fn hdf5_write_back_of_h5py_files_is_refused_cleanly() {
-    for name in ["robomimic.hdf5", "minari.hdf5"] {
-        let input = fixture(name);
-        let options = ReadOptions::default();
-        let data = io::read(&input, &options).unwrap();
-        let (cleaned, _) = relabelled(&data);
-        let dir = tempfile::tempdir().unwrap();
-        let output = dir.path().join(name);
-        let err = io::write_like_input(&input, &options, &output, &cleaned).unwrap_err();
-        assert!(err.to_string().contains("object header"), "{err}");
-        assert!(!output.exists());
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+fn hdf5_write_back_rewrites_only_changed_action_bytes() {
+    assert_hdf5_write_back(&fixture("robomimic.hdf5"), 8);
+    assert_hdf5_write_back(&fixture("minari.hdf5"), 4);
+}
+
+/// A Minari-layout file of `episodes` episodes of 10 steps, its actions stored by `store`.
+fn minari_file(
+    dir: &Path,
+    episodes: usize,
+    store: impl Fn(&mut hdf5_pure::DatasetBuilder, &[f32]),
+) -> PathBuf {
+    let mut builder = hdf5_pure::FileBuilder::new();
+    for e in 0..episodes {
+        let mut group = builder.create_group(&format!("episode_{e}"));
+        let observations: Vec<f64> = (0..22).map(|i| (e * 100 + i) as f64 * 0.01).collect();
+        group
+            .create_dataset("observations")
+            .with_f64_data(&observations)
+            .with_shape(&[11, 2]);
+        let actions: Vec<f32> = (0..20).map(|i| ((e + i) % 3) as f32 - 1.0).collect();
+        store(group.create_dataset("actions"), &actions);
+        builder.add_group(group.finish());
     }
+    let path = dir.join("chunked.hdf5");
+    builder.write(&path).unwrap();
+    path
+}
+
+/// Chunked actions (edge chunks padded, as HDF5 stores them) are rewritten chunk row by
+/// chunk row; compressed ones cannot be rewritten at the same size and are refused.
+#[test]
+fn hdf5_write_back_of_chunked_actions() {
+    let dir = tempfile::tempdir().unwrap();
+    let chunked = minari_file(dir.path(), 3, |d, a| {
+        d.with_f32_data(a).with_shape(&[10, 2]).with_chunks(&[4, 1]);
+    });
+    assert_hdf5_write_back(&chunked, 4);
+
+    let other = tempfile::tempdir().unwrap();
+    let compressed = minari_file(other.path(), 3, |d, a| {
+        d.with_f32_data(a)
+            .with_shape(&[10, 2])
+            .with_chunks(&[4, 2])
+            .with_deflate(4);
+    });
+    let options = ReadOptions::default();
+    let data = io::read(&compressed, &options).unwrap();
+    let (cleaned, _) = relabelled(&data);
+    let output = other.path().join("out.hdf5");
+    let err = io::write_like_input(&compressed, &options, &output, &cleaned)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("compressed") && err.contains("actions"),
+        "{err}"
+    );
+    assert!(!output.exists());
 }
 
 #[test]

@@ -1,5 +1,5 @@
 //! robomimic and Minari HDF5 files, read with the pure-Rust `hdf5-pure` crate and written
-//! back by editing a byte copy of the input in place.
+//! back by patching the action values in a byte copy of the input.
 //!
 //! **robomimic** (also MimicGen, LIBERO): `data/demo_N/{obs/<key>, actions, rewards, dones,
 //! states}` with attributes `total` and `env_args` on `data`, `num_samples` on each demo,
@@ -16,9 +16,9 @@
 //! Demos and episodes are read in the order of their numbers. Columns are named
 //! `<key>` (a 1-D dataset) or `<key>.<i>` (column `i` of a 2-D one).
 //!
-//! A cleaned file is the input copied byte for byte, with each changed episode's `actions`
-//! overwritten in place (same type, same shape): every other group, dataset, attribute and
-//! mask is unchanged.
+//! A cleaned file is the input copied byte for byte, with the changed values of each
+//! episode's `actions` written over their raw bytes (same type, same byte order): every
+//! other group, dataset, attribute, mask and byte is unchanged.
 
 use std::path::Path;
 
@@ -413,6 +413,13 @@ fn roles(kind: Kind, keys: &Keys, options: &ReadOptions) -> Vec<ColumnRole> {
 
 /// Writes `data`, read from `input`, as a copy of `input` whose `actions` datasets hold the
 /// cleaned values; every other byte of the file is copied unchanged.
+///
+/// The values are written over the raw bytes of each changed `actions` dataset, found from
+/// its data layout: a contiguous run, or the chunks of an unfiltered chunked dataset.
+/// HDF5 stores no checksum over raw data, so nothing else in the file has to change — and
+/// nothing does, whatever object-header version wrote the file (h5py writes version 1).
+/// A compressed or compact `actions` dataset cannot be rewritten at the same size and is
+/// refused before anything is written.
 pub(super) fn write_back(
     input: &Path,
     options: &ReadOptions,
@@ -422,69 +429,218 @@ pub(super) fn write_back(
     let source = File::open(input).map_err(hdf5_error(input))?;
     let (kind, episodes) = layout(input, &source)?;
     let keys = keys(input, &source, kind, &episodes[0], options)?;
-    let mut plan: Vec<(String, std::ops::Range<usize>, DType)> = Vec::new();
+    let mut plan: Vec<(RawFloats, std::ops::Range<usize>)> = Vec::new();
     let mut start = 0;
     let mut before = Vec::new();
     for episode in &episodes {
         let name = format!("{}/{}", episode.group, keys.action);
         let t = table(input, &source, &name, &options.limits)?;
-        let dtype = source
-            .dataset(&name)
-            .and_then(|d| d.dtype())
-            .map_err(hdf5_error(input))?;
-        plan.push((name, start..start + t.rows, dtype));
+        plan.push((
+            RawFloats::locate(input, &source, &name)?,
+            start..start + t.rows,
+        ));
         start += t.rows;
         before.extend(t.values);
     }
     drop(source);
     let after = super::dropin::actions_in_source_order(input, data, start)?;
-    edit_copy(input, output, |file, staged| {
-        let err = hdf5_error(staged);
-        let k = after.cols();
-        for (name, rows, dtype) in &plan {
-            let new = &after.as_slice()[rows.start * k..rows.end * k];
-            let old = &before[rows.start * k..rows.end * k];
-            if new.iter().zip(old).all(|(a, b)| a.to_bits() == b.to_bits()) {
-                continue;
-            }
-            let mut dataset = file.dataset(name).map_err(&err)?;
-            match dtype {
-                // Labels are values some demonstrator gave, so narrowing is exact.
-                DType::F32 => {
-                    let values: Vec<f32> = new.iter().map(|&v| v as f32).collect();
-                    dataset.write(&values).map_err(&err)?;
-                }
-                DType::F64 => dataset.write(new).map_err(&err)?,
-                other => {
-                    return Err(format_error(
-                        input,
-                        format!("'{name}' holds {other} values, which cannot be written back"),
-                    ));
-                }
-            }
-        }
-        file.commit().map_err(&err)
-    })
-}
-
-/// Copies `input` to the new file `output` and lets `edit` change it in place (not atomic:
-/// see `create_like_input`).
-fn edit_copy(
-    input: &Path,
-    output: &Path,
-    edit: impl FnOnce(&File, &Path) -> Result<(), DataError>,
-) -> Result<(), DataError> {
+    let k = after.cols();
+    let changed: Vec<_> = plan
+        .iter()
+        .filter(|(_, rows)| {
+            let range = rows.start * k..rows.end * k;
+            let (new, old) = (&after.as_slice()[range.clone()], &before[range]);
+            new.iter().zip(old).any(|(a, b)| a.to_bits() != b.to_bits())
+        })
+        .collect();
     if output.exists() {
         return Err(DataError::Write {
             path: output.to_path_buf(),
             source: std::io::ErrorKind::AlreadyExists.into(),
         });
     }
-    std::fs::copy(input, output).map_err(|source| DataError::Write {
+    let write_error = |source| DataError::Write {
         path: output.to_path_buf(),
         source,
-    })?;
-    let file = File::open_rw(output).map_err(hdf5_error(output))?;
-    edit(&file, output)?;
-    file.close().map_err(hdf5_error(output))
+    };
+    std::fs::copy(input, output).map_err(write_error)?;
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(output)
+        .map_err(write_error)?;
+    let values = |rows: &std::ops::Range<usize>| rows.start * k..rows.end * k;
+    // The located bytes must hold the values the reader decoded: a check, before anything
+    // is overwritten, that every layout was understood.
+    for (raw, rows) in &changed {
+        raw.expect(input, output, &mut file, &before[values(rows)])?;
+    }
+    for (raw, rows) in &changed {
+        raw.overwrite(output, &mut file, &after.as_slice()[values(rows)])?;
+    }
+    file.sync_all().map_err(write_error)
+}
+
+/// Where a dataset's floating-point values lie in the file, and how they are encoded.
+#[derive(Debug)]
+struct RawFloats {
+    /// The dataset's path, for errors.
+    name: String,
+    /// Runs of consecutive values: a file offset and the row-major indices it holds.
+    runs: Vec<(u64, std::ops::Range<usize>)>,
+    /// 4 or 8 bytes per value.
+    size: usize,
+    big_endian: bool,
+}
+
+impl RawFloats {
+    fn locate(path: &Path, file: &File, name: &str) -> Result<Self, DataError> {
+        use hdf5_pure::{Datatype, DatatypeByteOrder, Layout};
+        let err = hdf5_error(path);
+        let refuse = |why: String| {
+            format_error(
+                path,
+                format!(
+                    "'{name}' {why}, so its values cannot be rewritten in place; clean to .csv or .json instead"
+                ),
+            )
+        };
+        let dataset = file.dataset(name).map_err(&err)?;
+        let (size, big_endian) = match dataset.datatype().map_err(&err)? {
+            Datatype::FloatingPoint {
+                size: size @ (4 | 8),
+                byte_order,
+                ..
+            } if byte_order != DatatypeByteOrder::Vax
+                && matches!(dataset.dtype().map_err(&err)?, DType::F32 | DType::F64) =>
+            {
+                (size as usize, byte_order == DatatypeByteOrder::BigEndian)
+            }
+            _ => return Err(refuse("does not hold IEEE 32- or 64-bit floats".into())),
+        };
+        let shape = dataset.shape().map_err(&err)?;
+        let (rows, cols) = match shape[..] {
+            [rows] => (rows, 1),
+            [rows, cols] => (rows, cols),
+            _ => return Err(refuse(format!("has shape {shape:?}"))),
+        };
+        let whole = (rows * cols) as usize;
+        let runs = match dataset.layout().map_err(&err)? {
+            Layout::Contiguous {
+                address: Some(address),
+                size: bytes,
+            } if bytes == (whole * size) as u64 => vec![(address, 0..whole)],
+            Layout::Chunked { chunk_shape, .. } => {
+                if !dataset.filter_pipeline().is_empty() {
+                    return Err(refuse(
+                        "is stored compressed (a filtered chunked dataset)".into(),
+                    ));
+                }
+                let (chunk_rows, chunk_cols) = match chunk_shape[..] {
+                    [r] => (r, 1),
+                    [r, c] => (r, c),
+                    _ => return Err(refuse(format!("has chunks of shape {chunk_shape:?}"))),
+                };
+                let mut runs = Vec::new();
+                for chunk in dataset.chunks().map_err(&err)? {
+                    if chunk.storage_size != chunk_rows * chunk_cols * size as u64 {
+                        return Err(refuse("has chunks of an unexpected stored size".into()));
+                    }
+                    let (r0, c0) = (chunk.offset[0], chunk.offset.get(1).copied().unwrap_or(0));
+                    // A chunk is stored whole, edge chunks padded: row `i` of the chunk
+                    // holds the dataset's row r0 + i from column c0 on.
+                    for i in 0..chunk_rows.min(rows.saturating_sub(r0)) {
+                        let first = ((r0 + i) * cols + c0) as usize;
+                        let width = chunk_cols.min(cols.saturating_sub(c0)) as usize;
+                        let at = chunk.address + i * chunk_cols * size as u64;
+                        runs.push((at, first..first + width));
+                    }
+                }
+                if runs.iter().map(|(_, r)| r.len()).sum::<usize>() != whole {
+                    return Err(refuse("has chunks that were never written".into()));
+                }
+                runs
+            }
+            Layout::Compact { .. } => {
+                return Err(refuse(
+                    "is stored inside its object header (compact)".into(),
+                ));
+            }
+            other => return Err(refuse(format!("has the storage layout {other:?}"))),
+        };
+        Ok(Self {
+            name: name.to_owned(),
+            runs,
+            size,
+            big_endian,
+        })
+    }
+
+    fn encode(&self, value: f64) -> Vec<u8> {
+        // Labels are values some demonstrator gave, so narrowing to f32 is exact.
+        match (self.size, self.big_endian) {
+            (4, false) => (value as f32).to_le_bytes().to_vec(),
+            (4, true) => (value as f32).to_be_bytes().to_vec(),
+            (_, false) => value.to_le_bytes().to_vec(),
+            (_, true) => value.to_be_bytes().to_vec(),
+        }
+    }
+
+    fn overwrite(
+        &self,
+        path: &Path,
+        file: &mut std::fs::File,
+        values: &[f64],
+    ) -> Result<(), DataError> {
+        use std::io::{Seek, SeekFrom, Write};
+        let write_error = |source| DataError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        for (at, range) in &self.runs {
+            let bytes: Vec<u8> = values[range.clone()]
+                .iter()
+                .flat_map(|&v| self.encode(v))
+                .collect();
+            file.seek(SeekFrom::Start(*at)).map_err(write_error)?;
+            file.write_all(&bytes).map_err(write_error)?;
+        }
+        Ok(())
+    }
+
+    /// Checks that `file` (the copy of `input` at `path`) holds `values` where this layout
+    /// says they are.
+    fn expect(
+        &self,
+        input: &Path,
+        path: &Path,
+        file: &mut std::fs::File,
+        values: &[f64],
+    ) -> Result<(), DataError> {
+        use std::io::{Read, Seek, SeekFrom};
+        let read_error = |source| DataError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        for (at, range) in &self.runs {
+            let mut bytes = vec![0; range.len() * self.size];
+            file.seek(SeekFrom::Start(*at)).map_err(read_error)?;
+            file.read_exact(&mut bytes).map_err(read_error)?;
+            let expected: Vec<u8> = values[range.clone()]
+                .iter()
+                .flat_map(|&v| self.encode(v))
+                .collect();
+            if bytes != expected {
+                return Err(format_error(
+                    input,
+                    format!(
+                        "'{}': the raw values at byte {at} are not the ones read; its layout \
+                         was not understood, so no actions were written",
+                        self.name
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
