@@ -244,3 +244,279 @@ fn action_declarations_must_name_action_columns() {
         assert_eq!(dim.bounds(), (-1.0, 1.0));
     }
 }
+
+/// Every row of a parquet file, batch by batch.
+fn parquet_rows(path: &Path) -> Vec<arrow_array::RecordBatch> {
+    let file = std::fs::File::open(path).unwrap();
+    parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .map(Result::unwrap)
+        .collect()
+}
+
+/// Row `row` of column `name`, as a one-row array's data.
+fn cell(
+    batches: &[arrow_array::RecordBatch],
+    name: &str,
+    row: usize,
+) -> impl PartialEq + std::fmt::Debug + use<> {
+    let mut row = row;
+    for batch in batches {
+        if row < batch.num_rows() {
+            return batch.column_by_name(name).unwrap().slice(row, 1).to_data();
+        }
+        row -= batch.num_rows();
+    }
+    panic!("no row {row} of {name}")
+}
+
+/// An integer column's values.
+fn ints(batches: &[arrow_array::RecordBatch], name: &str) -> Vec<i64> {
+    use arrow_array::cast::AsArray;
+    batches
+        .iter()
+        .flat_map(|b| {
+            let column = b.column_by_name(name).unwrap();
+            column
+                .as_primitive::<arrow_array::types::Int64Type>()
+                .values()
+                .to_vec()
+        })
+        .collect()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// `concord clean --resolve drop-episodes` on a LeRobot v3.0 dataset: the kept episodes'
+/// frames and metadata rows, every column as it was but the indices, renumbered as LeRobot's
+/// `delete_episodes` does; the totals and statistics of the kept episodes.
+#[test]
+fn lerobot_v30_drop_episodes_renumbers_like_lerobot() {
+    let input = fixture("lerobot_v30");
+    let options = ReadOptions::default();
+    let data = io::read(&input, &options).unwrap();
+    let tasks = parquet_rows(&input.join("meta/tasks.parquet"));
+    let task_text = |batches: &[arrow_array::RecordBatch], task: i64| {
+        let index = ints(batches, "task_index");
+        let row = index.iter().position(|&t| t == task).unwrap();
+        cell(batches, "__index_level_0__", row)
+    };
+    // Episodes alternate between two tasks: dropping 0, 2 and 4 drops task 0 too.
+    for dropped in [vec![1u32, 4], vec![0, 2, 4]] {
+        let kept_rows: Vec<usize> = (0..data.len())
+            .filter(|&r| !dropped.contains(&data.trajectory()[r]))
+            .collect();
+        let kept = data.select_rows(&kept_rows).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let output = dir.path().join("out");
+        io::write_like_input(&input, &options, &output, &kept).unwrap();
+        let case = format!("dropping {dropped:?}");
+
+        let back = io::read(&output, &options).unwrap();
+        assert_eq!(back.states(), kept.states(), "{case}");
+        assert_eq!(back.actions(), kept.actions(), "{case}");
+        let kept_episodes: Vec<u32> = (0..6).filter(|e| !dropped.contains(e)).collect();
+        let renumbered: Vec<u32> = kept
+            .trajectory()
+            .iter()
+            .map(|t| kept_episodes.iter().position(|k| k == t).unwrap() as u32)
+            .collect();
+        assert_eq!(back.trajectory(), renumbered, "{case}");
+
+        // Data: the kept frames, every column as it was but the renumbered ones.
+        let file = "data/chunk-000/file-000.parquet";
+        let (a, b) = (
+            parquet_rows(&input.join(file)),
+            parquet_rows(&output.join(file)),
+        );
+        assert_eq!(
+            a[0].schema(),
+            b[0].schema(),
+            "{case}: schema and its metadata"
+        );
+        assert_eq!(
+            b.iter().map(|b| b.num_rows()).sum::<usize>(),
+            kept_rows.len()
+        );
+        assert_eq!(
+            ints(&b, "index"),
+            (0..kept_rows.len() as i64).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            ints(&b, "episode_index"),
+            renumbered.iter().map(|&e| i64::from(e)).collect::<Vec<_>>()
+        );
+        let new_tasks = parquet_rows(&output.join("meta/tasks.parquet"));
+        for (new, &old) in kept_rows.iter().enumerate() {
+            for field in a[0].schema().fields() {
+                let name = field.name().as_str();
+                match name {
+                    "index" | "episode_index" => {}
+                    "task_index" => {
+                        let task = |batches: &[_], row| ints(batches, name)[row];
+                        assert_eq!(
+                            task_text(&tasks, task(&a, old)),
+                            task_text(&new_tasks, task(&b, new)),
+                            "{case}: frame {old}'s task"
+                        );
+                    }
+                    _ => assert_eq!(cell(&a, name, old), cell(&b, name, new), "{case}: {name}"),
+                }
+            }
+        }
+        let used_tasks = if dropped.len() == 3 { 1 } else { 2 };
+        assert_eq!(
+            ints(&new_tasks, "task_index"),
+            (0..used_tasks).collect::<Vec<_>>()
+        );
+        if used_tasks == 2 {
+            assert_eq!(
+                std::fs::read(input.join("meta/tasks.parquet")).unwrap(),
+                std::fs::read(output.join("meta/tasks.parquet")).unwrap()
+            );
+        }
+
+        // Episode metadata: the kept rows, renumbered, every other column as it was.
+        let file = "meta/episodes/chunk-000/file-000.parquet";
+        let (a, b) = (
+            parquet_rows(&input.join(file)),
+            parquet_rows(&output.join(file)),
+        );
+        assert_eq!(a[0].schema(), b[0].schema());
+        assert_eq!(
+            ints(&b, "episode_index"),
+            (0..kept_episodes.len() as i64).collect::<Vec<_>>()
+        );
+        let lengths = ints(&b, "length");
+        let ends: Vec<i64> = lengths
+            .iter()
+            .scan(0, |end, l| {
+                *end += l;
+                Some(*end)
+            })
+            .collect();
+        assert_eq!(ints(&b, "dataset_to_index"), ends);
+        let starts: Vec<i64> = ends.iter().zip(&lengths).map(|(e, l)| e - l).collect();
+        assert_eq!(ints(&b, "dataset_from_index"), starts);
+        for (new, &old) in kept_episodes.iter().enumerate() {
+            for field in a[0].schema().fields() {
+                let name = field.name().as_str();
+                if !matches!(
+                    name,
+                    "episode_index" | "dataset_from_index" | "dataset_to_index"
+                ) {
+                    let old = old as usize;
+                    assert_eq!(cell(&a, name, old), cell(&b, name, new), "{case}: {name}");
+                }
+            }
+        }
+
+        // info.json: the totals replaced, every other byte as it was.
+        let episodes = kept_episodes.len();
+        let expected = std::fs::read_to_string(input.join("meta/info.json"))
+            .unwrap()
+            .replace(
+                "\"total_episodes\": 6",
+                &format!("\"total_episodes\": {episodes}"),
+            )
+            .replace(
+                "\"total_frames\": 305",
+                &format!("\"total_frames\": {}", kept.len()),
+            )
+            .replace(
+                "\"total_tasks\": 2",
+                &format!("\"total_tasks\": {used_tasks}"),
+            )
+            .replace(
+                "\"train\": \"0:6\"",
+                &format!("\"train\": \"0:{episodes}\""),
+            );
+        assert_eq!(
+            std::fs::read_to_string(output.join("meta/info.json")).unwrap(),
+            expected
+        );
+
+        // stats.json: the kept frames' statistics (pooled from the episodes').
+        let stats = json(&output.join("meta/stats.json"));
+        let action = &stats["action"];
+        assert_eq!(action["count"], serde_json::json!([kept.len()]));
+        for k in 0..2 {
+            let column: Vec<f64> = (0..kept.len()).map(|r| kept.actions().get(r, k)).collect();
+            let n = column.len() as f64;
+            let mean = column.iter().sum::<f64>() / n;
+            let std = (column.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+            let min = column.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = column.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let stat = |name: &str| action[name][k].as_f64().unwrap();
+            assert_eq!(stat("min"), min);
+            assert_eq!(stat("max"), max);
+            assert!((stat("mean") - mean).abs() < 1e-6, "{case}");
+            assert!((stat("std") - std).abs() < 1e-6, "{case}");
+        }
+        // Integer features keep integer extremes; every feature of info.json has stats.
+        assert_eq!(stats["frame_index"]["min"], serde_json::json!([0]));
+        let features = json(&input.join("meta/info.json"))["features"].clone();
+        let keys =
+            |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+        assert_eq!(keys(&stats), keys(&features));
+        assert_eq!(all_files(&input), all_files(&output));
+    }
+}
+
+#[test]
+fn lerobot_drop_episodes_refusals() {
+    let options = ReadOptions::default();
+    let dir = tempfile::tempdir().unwrap();
+    let without = |data: &Dataset, episode: u32| {
+        let rows: Vec<usize> = (0..data.len())
+            .filter(|&r| data.trajectory()[r] != episode)
+            .collect();
+        data.select_rows(&rows).unwrap()
+    };
+    let refusal = |input: &Path, data: &Dataset| {
+        let output = dir.path().join("out");
+        let err = io::write_like_input(input, &options, &output, data)
+            .unwrap_err()
+            .to_string();
+        assert!(!output.exists(), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        err
+    };
+    // v2.1: LeRobot's delete_episodes is v3.0's.
+    let v21 = fixture("lerobot_v21");
+    let data = io::read(&v21, &options).unwrap();
+    let err = refusal(&v21, &without(&data, 1));
+    assert!(err.contains("info.json") && err.contains("v3.0"), "{err}");
+
+    let v30 = fixture("lerobot_v30");
+    let data = io::read(&v30, &options).unwrap();
+    // An episode kept in part.
+    let rows: Vec<usize> = (10..data.len()).collect();
+    let err = refusal(&v30, &data.select_rows(&rows).unwrap());
+    assert!(err.contains("episode 0: 41 of its 51 frames"), "{err}");
+    // Kept actions changed.
+    let (relabelled, _) = relabelled(&data);
+    let err = refusal(&v30, &without(&relabelled, 5));
+    assert!(err.contains("frame 3") && err.contains("actions"), "{err}");
+    assert!(io::lerobot::can_drop_episodes(&v30).is_ok());
+
+    // A video feature.
+    let videos = dir.path().join("videos");
+    std::fs::create_dir(&videos).unwrap();
+    std::fs::create_dir(videos.join("meta")).unwrap();
+    let mut info = json(&v30.join("meta/info.json"));
+    info["features"]["observation.images.top"] =
+        serde_json::json!({"dtype": "video", "shape": [3, 64, 64], "names": null});
+    std::fs::write(videos.join("meta/info.json"), info.to_string()).unwrap();
+    let err = io::lerobot::can_drop_episodes(&videos)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("'observation.images.top' is a video") && err.contains("lerobot-edit-dataset"),
+        "{err}"
+    );
+}

@@ -36,9 +36,11 @@ pub fn write_like_input(
 /// atomic: for callers that stage their outputs themselves (the CLI's output sets); a
 /// failure may leave a partial `target` for the caller to remove.
 ///
-/// CSV keeps every row that `data` still holds (rows it dropped are left out); `.npy`,
-/// `.npz`, HDF5 and LeRobot need every input row. JSON is Concord's own schema and keeps
-/// everything already.
+/// CSV keeps every row that `data` still holds (rows it dropped are left out); a LeRobot
+/// v3.0 dataset without videos the whole episodes it still holds (the others deleted and the
+/// dataset renumbered as LeRobot's `delete_episodes` does); `.npy`, `.npz`, HDF5 and
+/// LeRobot v2.1 need every input row. JSON is Concord's own schema and keeps everything
+/// already.
 pub fn create_like_input(
     input: &Path,
     options: &ReadOptions,

@@ -40,20 +40,57 @@ use crate::{DataError, Dataset, Matrix};
 
 const STATE_FEATURE: &str = "observation.state";
 const ACTION_FEATURE: &str = "action";
-const EPISODE: &str = "episode_index";
+pub(super) const EPISODE: &str = "episode_index";
 const FRAME: &str = "frame_index";
-const TASK: &str = "task_index";
+pub(super) const TASK: &str = "task_index";
 
 /// Whether `path` is the root of a LeRobot dataset.
 pub fn is_dataset(path: &Path) -> bool {
     path.join("meta").join("info.json").is_file()
 }
 
+/// Whether Concord can delete episodes from the LeRobot dataset `root` (what
+/// `concord clean --resolve drop-episodes` does to a dataset written back): a v3.0 dataset
+/// without video features. An error says why not, in one line naming `meta/info.json`.
+pub fn can_drop_episodes(root: &Path) -> Result<(), DataError> {
+    let info = read_info(root)?;
+    let path = root.join("meta").join("info.json");
+    if info.version != "v3.0" {
+        return Err(format_error(
+            &path,
+            format!(
+                "Concord deletes episodes from LeRobot v3.0 datasets (as LeRobot's own \
+                 delete_episodes does), this one is {}: convert it with LeRobot's \
+                 convert_dataset_v21_to_v30 first, or write the kept rows to a .csv or .json \
+                 file",
+                info.version
+            ),
+        ));
+    }
+    if let Some(video) = info
+        .features
+        .keys()
+        .find(|k| info.dtype(k) == Some("video"))
+    {
+        return Err(format_error(
+            &path,
+            format!(
+                "feature '{video}' is a video, and deleting episodes re-encodes video \
+                 files, which Concord does not do: write the kept rows to a .csv or .json \
+                 file instead, and delete the dropped episodes from the dataset with the \
+                 lerobot-edit-dataset --operation.type delete_episodes command clean prints \
+                 then"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `meta/info.json`, as far as Concord needs it.
-struct Info {
-    version: String,
+pub(super) struct Info {
+    pub version: String,
     /// Every feature with its `dtype`, `shape` and `names`, by key.
-    features: BTreeMap<String, Value>,
+    pub features: BTreeMap<String, Value>,
 }
 
 fn read_info(root: &Path) -> Result<Info, DataError> {
@@ -139,14 +176,46 @@ pub(super) fn parquet_files(dir: &Path) -> Result<Vec<PathBuf>, DataError> {
     Ok(files)
 }
 
-/// One column of a data file as numbers: `width` values per row.
+/// One column of a parquet file as numbers: `width` values per row (a list column's, nested
+/// lists flattened row by row; a scalar column's one value).
 pub(super) struct Numbers {
     pub width: usize,
+    /// The length of each list level (empty for a scalar column); `width` is their product.
+    pub shape: Vec<usize>,
+    /// Whether the values are integers in the file.
+    pub integer: bool,
     pub values: Vec<f64>,
 }
 
 fn numbers(path: &Path, name: &str, array: &dyn Array) -> Result<Numbers, DataError> {
     let bad = |what: String| format_error(path, format!("column '{name}': {what}"));
+    let (shape, leaves) = flatten(array, &bad, 0)?;
+    let width = shape.iter().product::<usize>();
+    let values = scalars(leaves.as_ref())
+        .ok_or_else(|| bad(format!("type {} is not numeric", array.data_type())))?;
+    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
+        return Err(bad(format!(
+            "row {}, value {}: {} is not a finite number",
+            pos / width.max(1),
+            pos % width.max(1),
+            values[pos]
+        )));
+    }
+    Ok(Numbers {
+        width,
+        shape,
+        integer: leaves.data_type().is_integer(),
+        values,
+    })
+}
+
+/// The length of each list level of `array` (the same in every row) and the values below
+/// the innermost one; `depth` is how many levels lie above `array`.
+fn flatten(
+    array: &dyn Array,
+    bad: &dyn Fn(String) -> DataError,
+    depth: usize,
+) -> Result<(Vec<usize>, ArrayRef), DataError> {
     if array.null_count() > 0 {
         return Err(bad("has missing values".into()));
     }
@@ -164,26 +233,19 @@ fn numbers(path: &Path, name: &str, array: &dyn Array) -> Result<Numbers, DataEr
             let last = offsets.last() as usize;
             let width = (last - first).checked_div(rows).unwrap_or(0);
             if let Some(i) = (0..rows).find(|&i| list.value_length(i) as usize != width) {
+                let row = if depth == 0 { "row" } else { "nested list" };
                 return Err(bad(format!(
-                    "row {i} has {} values, the first row {width}",
+                    "{row} {i} has {} values, the first {row} {width}",
                     list.value_length(i)
                 )));
             }
             (width, list.values().slice(first, last - first))
         }
-        _ => (1, array.slice(0, rows)),
+        _ => return Ok((Vec::new(), array.slice(0, rows))),
     };
-    let values = scalars(child.as_ref())
-        .ok_or_else(|| bad(format!("type {} is not numeric", array.data_type())))?;
-    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
-        return Err(bad(format!(
-            "row {}, value {}: {} is not a finite number",
-            pos / width.max(1),
-            pos % width.max(1),
-            values[pos]
-        )));
-    }
-    Ok(Numbers { width, values })
+    let (mut shape, leaves) = flatten(child.as_ref(), bad, depth + 1)?;
+    shape.insert(0, width);
+    Ok((shape, leaves))
 }
 
 /// A primitive array's values as `f64` (`None` for a non-numeric type).
@@ -279,14 +341,16 @@ pub(super) fn read_frames(files: &[PathBuf], keys: &[&str]) -> Result<Frames, Da
                 let part = numbers(file, key, array.as_ref())?;
                 let slot = columns.entry(key.to_owned()).or_insert(Numbers {
                     width: part.width,
+                    shape: part.shape.clone(),
+                    integer: part.integer,
                     values: Vec::new(),
                 });
-                if slot.width != part.width {
+                if slot.shape != part.shape {
                     return Err(format_error(
                         file,
                         format!(
-                            "column '{key}' has {} values per row, earlier files {}",
-                            part.width, slot.width
+                            "column '{key}' has rows of shape {:?}, earlier files {:?}",
+                            part.shape, slot.shape
                         ),
                     ));
                 }
@@ -369,22 +433,10 @@ pub(super) fn read(root: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
     };
     let (states, state_names) = gather(&selection.states)?;
     let (actions, action_names) = gather(&selection.actions)?;
-    let index = |key: &Option<String>| -> Result<Option<Vec<u32>>, DataError> {
-        let Some(key) = key else { return Ok(None) };
-        frames.columns[key]
-            .values
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| {
-                select::as_index(v).ok_or_else(|| {
-                    format_error(
-                        root,
-                        format!("frame {i}, column '{key}': {v} is not a non-negative integer"),
-                    )
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()
-            .map(Some)
+    let index = |key: &Option<String>| {
+        key.as_ref()
+            .map(|key| indices(root, key, &frames.columns[key].values))
+            .transpose()
     };
     let parts = Parts {
         states,
@@ -410,6 +462,22 @@ pub(super) fn read(root: &Path, options: &ReadOptions) -> Result<Loaded, DataErr
         columns,
         warnings,
     })
+}
+
+/// A column of indices (episodes, frames, tasks) of the dataset `root` as integers.
+pub(super) fn indices(root: &Path, name: &str, values: &[f64]) -> Result<Vec<u32>, DataError> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| {
+            select::as_index(v).ok_or_else(|| {
+                format_error(
+                    root,
+                    format!("frame {i}, column '{name}': {v} is not a non-negative integer"),
+                )
+            })
+        })
+        .collect()
 }
 
 /// The role of every column of the data files, and of every video feature.
@@ -492,7 +560,10 @@ struct FileActions {
 /// from the LeRobot dataset `input`, as a complete dataset:
 /// every file copied byte for byte, except the data files whose actions changed (rewritten
 /// with only the `action` column's values replaced) and the action statistics of
-/// `meta/stats.json` (and of each changed episode) recomputed.
+/// `meta/stats.json` (and of each changed episode) recomputed. When `data` holds only some
+/// of the input's frames, they must be whole episodes with their actions unchanged: the
+/// others are deleted, and the dataset renumbered, as LeRobot deletes episodes
+/// (`lerobot_drop`; v3.0 datasets without videos only, see [`can_drop_episodes`]).
 pub(super) fn write_back(
     input: &Path,
     options: &ReadOptions,
@@ -512,18 +583,21 @@ pub(super) fn write_back(
     let frames = read_frames(&files, &[action_key.as_str(), EPISODE])?;
     let rows: usize = frames.rows_per_file.iter().sum();
     let before = &frames.columns[action_key.as_str()];
-    let episodes = &frames.columns[EPISODE].values;
-    let after = super::dropin::actions_in_source_order(input, data, rows)?;
-    if after.cols() != before.width {
+    if data.action_dim() != before.width {
         return Err(format_error(
             input,
             format!(
                 "the dataset has {} action columns, '{action_key}' has {}",
-                after.cols(),
+                data.action_dim(),
                 before.width
             ),
         ));
     }
+    if data.len() != rows {
+        return super::lerobot_drop::write(input, &info, output, &files, &frames, action_key, data);
+    }
+    let episodes = &frames.columns[EPISODE].values;
+    let after = super::dropin::actions_in_source_order(input, data, rows)?;
     let mut start = 0;
     let plan: Vec<FileActions> = files
         .iter()
@@ -558,7 +632,7 @@ pub(super) fn write_back(
         set.into_iter().collect()
     };
     std::fs::create_dir(output).map_err(write_error(output))?;
-    copy_tree(input, output)?;
+    copy_tree(input, output, &|_| false)?;
     for part in plan.iter().filter(|p| p.changed) {
         let relative = part
             .file
@@ -570,7 +644,12 @@ pub(super) fn write_back(
             k,
             after.as_slice()[part.rows.start * k..part.rows.end * k].to_vec(),
         )?;
-        rewrite_columns(&part.file, &output.join(relative), &[(action_key, values)])?;
+        rewrite_columns(
+            &part.file,
+            &output.join(relative),
+            std::slice::from_ref(&(0..part.rows.len())),
+            &[(action_key, values)],
+        )?;
     }
     if !changed_episodes.is_empty() {
         super::lerobot_stats::update(
@@ -586,16 +665,24 @@ pub(super) fn write_back(
     Ok(())
 }
 
-/// Copies every file and directory of `from` into the (existing, empty) `to`.
-fn copy_tree(from: &Path, to: &Path) -> Result<(), DataError> {
+/// Copies every file and directory of `from` into the (existing, empty) `to`, but those
+/// for which `skip` (given the path in `from`) is true.
+pub(super) fn copy_tree(
+    from: &Path,
+    to: &Path,
+    skip: &dyn Fn(&Path) -> bool,
+) -> Result<(), DataError> {
     for entry in std::fs::read_dir(from).map_err(read_error(from))? {
         let entry = entry.map_err(read_error(from))?;
         let source = entry.path();
+        if skip(&source) {
+            continue;
+        }
         let target = to.join(entry.file_name());
         let kind = entry.file_type().map_err(read_error(&source))?;
         if kind.is_dir() {
             std::fs::create_dir(&target).map_err(write_error(&target))?;
-            copy_tree(&source, &target)?;
+            copy_tree(&source, &target, skip)?;
         } else {
             std::fs::copy(&source, &target).map_err(write_error(&target))?;
         }
@@ -610,12 +697,14 @@ pub(super) fn write_error(path: &Path) -> impl FnOnce(std::io::Error) -> DataErr
     }
 }
 
-/// Rewrites one parquet file with some columns' values replaced: `(name, values)` with one
-/// matrix row per file row. The schema (with its metadata), every other column, the
-/// compression and the row-group size are kept.
+/// Rewrites one parquet file with only the rows `keep` (ranges of row numbers, ascending)
+/// and some columns' values replaced: `(name, values)` with one matrix row per kept row.
+/// The schema (with its metadata), every other column, the compression and the row-group
+/// size are kept.
 pub(super) fn rewrite_columns(
     source: &Path,
     target: &Path,
+    keep: &[std::ops::Range<usize>],
     replacements: &[(&str, Matrix)],
 ) -> Result<(), DataError> {
     let handle = File::open(source).map_err(read_error(source))?;
@@ -655,24 +744,49 @@ pub(super) fn rewrite_columns(
     let fail = |e: parquet::errors::ParquetError| format_error(target, e.to_string());
     let mut writer =
         ArrowWriter::try_new(out, schema.clone(), Some(props.build())).map_err(fail)?;
-    let mut next = 0;
+    let (mut next, mut written) = (0, 0);
     for batch in reader {
         let batch = batch.map_err(|e| format_error(source, e.to_string()))?;
-        let n = batch.num_rows();
-        let mut arrays: Vec<ArrayRef> = batch.columns().to_vec();
-        for &(j, values) in &columns {
-            arrays[j] = replaced(source, arrays[j].as_ref(), values, next..next + n)?;
+        let batch_rows = next..next + batch.num_rows();
+        next = batch_rows.end;
+        for range in keep {
+            let (start, end) = (
+                range.start.max(batch_rows.start),
+                range.end.min(batch_rows.end),
+            );
+            if start >= end {
+                continue;
+            }
+            let part = batch.slice(start - batch_rows.start, end - start);
+            let mut arrays: Vec<ArrayRef> = part.columns().to_vec();
+            for &(j, values) in &columns {
+                arrays[j] = replaced(
+                    source,
+                    arrays[j].as_ref(),
+                    values,
+                    written..written + end - start,
+                )?;
+            }
+            written += end - start;
+            let part = RecordBatch::try_new(schema.clone(), arrays)
+                .map_err(|e| format_error(target, e.to_string()))?;
+            writer.write(&part).map_err(fail)?;
         }
-        next += n;
-        let batch = RecordBatch::try_new(schema.clone(), arrays)
-            .map_err(|e| format_error(target, e.to_string()))?;
-        writer.write(&batch).map_err(fail)?;
     }
     writer.close().map_err(fail)?;
-    if let Some((_, values)) = columns.iter().find(|(_, v)| v.rows() != next) {
+    if let Some(range) = keep.iter().find(|r| r.end > next) {
         return Err(format_error(
             source,
-            format!("{next} rows, but {} replacement values", values.rows()),
+            format!("{next} rows, but rows up to {} were to be kept", range.end),
+        ));
+    }
+    if let Some((_, values)) = columns.iter().find(|(_, v)| v.rows() != written) {
+        return Err(format_error(
+            source,
+            format!(
+                "{written} rows kept, but {} replacement values",
+                values.rows()
+            ),
         ));
     }
     Ok(())

@@ -7,12 +7,15 @@
 //! Only the entries of the action feature are recomputed, only for the episodes whose
 //! actions changed (and the whole-dataset entry); every other entry is kept as it was.
 //! Quantiles are exact, with NumPy's default linear interpolation.
+//!
+//! When episodes are deleted, `meta/stats.json` is [`aggregate`]d from the kept episodes'
+//! statistics, as LeRobot does it then.
 
 use std::path::Path;
 
-use serde_json::Value;
+use serde_json::{Map, Value};
 
-use super::lerobot::{read_frames, rewrite_columns, write_error};
+use super::lerobot::{Numbers, read_frames, rewrite_columns, write_error};
 use super::{format_error, read_error};
 use crate::{DataError, Matrix};
 
@@ -204,13 +207,135 @@ fn update_episode_parquet(
         let relative = file
             .strip_prefix(input)
             .map_err(|_| format_error(&file, "outside the dataset's directory"))?;
-        rewrite_columns(&file, &staging.join(relative), &replacements)?;
+        rewrite_columns(
+            &file,
+            &staging.join(relative),
+            std::slice::from_ref(&(0..episode_ids.len())),
+            &replacements,
+        )?;
     }
     Ok(())
 }
 
+/// `meta/stats.json` from per-episode statistics, as LeRobot's `aggregate_stats` computes it
+/// (`lerobot.datasets.compute_stats`): per element, the minimum of the minima, the maximum
+/// of the maxima, the count-weighted mean, the pooled variance (each episode's variance plus
+/// its mean's squared distance from the overall mean, weighted by its count), the summed
+/// count and the count-weighted quantiles; any other statistic is left out. `columns` are
+/// the `stats/<feature>/<stat>` columns of the episode metadata, one row per episode, and
+/// only `features` are written (LeRobot skips a feature with a `/` in its name). `source`
+/// names the metadata in errors.
+pub(super) fn aggregate(
+    source: &Path,
+    columns: &[(String, Numbers)],
+    features: &[&str],
+) -> Result<Map<String, Value>, DataError> {
+    let mut stats = Map::new();
+    for &feature in features.iter().filter(|f| !f.contains('/')) {
+        let prefix = format!("stats/{feature}/");
+        let of: Vec<(&str, &Numbers)> = columns
+            .iter()
+            .filter_map(|(name, numbers)| Some((name.strip_prefix(&prefix)?, numbers)))
+            .filter(|(stat, _)| {
+                matches!(*stat, "min" | "max" | "mean" | "std" | "count") || is_quantile(stat)
+            })
+            .collect();
+        if of.is_empty() {
+            continue;
+        }
+        let column = |stat: &str| {
+            of.iter()
+                .find(|(s, _)| *s == stat)
+                .map(|(_, n)| *n)
+                .ok_or_else(|| format_error(source, format!("no column '{prefix}{stat}'")))
+        };
+        let (counts, means) = (column("count")?, column("mean")?);
+        let episodes = counts.values.len();
+        if episodes == 0 {
+            continue;
+        }
+        let misshapen = |(stat, n): &&(&str, &Numbers)| {
+            let width = if *stat == "count" { 1 } else { means.width };
+            n.width != width || n.values.len() != episodes * width
+        };
+        if let Some((stat, _)) = of.iter().find(misshapen) {
+            return Err(format_error(
+                source,
+                format!(
+                    "column '{prefix}{stat}': not one value per element of '{prefix}mean' \
+                     (one for a count) in each of {episodes} rows"
+                ),
+            ));
+        }
+        let total: f64 = counts.values.iter().sum();
+        // Per element j, the sum over episodes e of term(e, j) weighted by e's count.
+        let weighted = |k: usize, term: &dyn Fn(usize, usize) -> f64| -> Vec<f64> {
+            (0..k)
+                .map(|j| {
+                    let sum: f64 = (0..episodes).map(|e| term(e, j) * counts.values[e]).sum();
+                    sum / total
+                })
+                .collect()
+        };
+        let k = means.width;
+        let mean = weighted(k, &|e, j| means.values[e * k + j]);
+        let mut entry = Map::new();
+        for &(stat, numbers) in &of {
+            let at = |e: usize, j: usize| numbers.values[e * numbers.width + j];
+            let extreme = |pick: fn(f64, f64) -> f64| -> Vec<f64> {
+                (0..numbers.width)
+                    .map(|j| (1..episodes).fold(at(0, j), |a, e| pick(a, at(e, j))))
+                    .collect()
+            };
+            let (values, integer) = match stat {
+                "min" => (extreme(f64::min), numbers.integer),
+                "max" => (extreme(f64::max), numbers.integer),
+                "mean" => (mean.clone(), false),
+                "count" => (vec![total], true),
+                "std" => {
+                    let variance = weighted(k, &|e, j| {
+                        let d = means.values[e * k + j] - mean[j];
+                        at(e, j).powi(2) + d * d
+                    });
+                    (variance.into_iter().map(f64::sqrt).collect(), false)
+                }
+                _ => (weighted(k, &|e, j| at(e, j)), false),
+            };
+            entry.insert(stat.to_owned(), nested(&numbers.shape, &values, integer));
+        }
+        stats.insert(feature.to_owned(), Value::Object(entry));
+    }
+    Ok(stats)
+}
+
+/// Whether `stat` names a quantile, as LeRobot tells one: `q` and digits.
+fn is_quantile(stat: &str) -> bool {
+    stat.len() > 1 && stat.starts_with('q') && stat[1..].bytes().all(|b| b.is_ascii_digit())
+}
+
+/// `values` as nested JSON arrays of `shape` (a bare number for an empty shape), integers or
+/// floats.
+fn nested(shape: &[usize], values: &[f64], integer: bool) -> Value {
+    match shape.split_first() {
+        None => match values.first() {
+            Some(&v) if integer => Value::from(v as i64),
+            Some(&v) => Value::from(v),
+            None => Value::Null,
+        },
+        Some((_, inner)) => {
+            let size = inner.iter().product::<usize>().max(1);
+            Value::Array(
+                values
+                    .chunks(size)
+                    .map(|part| nested(inner, part, integer))
+                    .collect(),
+            )
+        }
+    }
+}
+
 /// Pretty JSON with LeRobot's four-space indent.
-fn write_json(path: &Path, value: &Value) -> Result<(), DataError> {
+pub(super) fn write_json(path: &Path, value: &Value) -> Result<(), DataError> {
     let mut out = Vec::new();
     let formatter = serde_json::ser::PrettyFormatter::with_indent(b"    ");
     let mut serializer = serde_json::Serializer::with_formatter(&mut out, formatter);

@@ -59,6 +59,7 @@ mod dropin;
 mod hdf5;
 mod json;
 pub mod lerobot;
+mod lerobot_drop;
 mod lerobot_stats;
 mod npy;
 mod select;
