@@ -4,7 +4,9 @@
 robomimic and Minari fixtures of fixtures/formats/; the outputs are then opened with
 `lerobot`'s `LeRobotDataset` and with `h5py`, and compared with the inputs: the same rows,
 every value outside the changed actions equal, and the actions equal to Concord's
-`changes.csv`. The binary is $CONCORD_BIN, else target/{release,debug}/concord.
+`changes.csv`. A LeRobot v3.0 dataset cleaned with `--resolve drop-episodes` is compared
+with what lerobot's own `delete_episodes` writes when it deletes the same episodes. The
+binary is $CONCORD_BIN, else target/{release,debug}/concord.
 
 Needs only python/requirements-formats.txt, not Concord's Python package.
 """
@@ -127,6 +129,140 @@ def test_lerobot_v30_output_loads_with_lerobot(tmp_path):
     np.testing.assert_allclose(stats["min"], after.min(axis=0), rtol=1e-6)
     np.testing.assert_allclose(stats["max"], after.max(axis=0), rtol=1e-6)
     np.testing.assert_allclose(stats["mean"], after.mean(axis=0), rtol=1e-5)
+
+
+def parquet_frame(root: Path, directory: str):
+    """Every parquet file under root/directory, in path order, as one pandas frame."""
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    files = sorted((root / directory).rglob("*.parquet"))
+    return pd.concat([pq.read_table(f).to_pandas() for f in files], ignore_index=True)
+
+
+def column_values(frame, name: str) -> np.ndarray:
+    return np.stack([np.asarray(v) for v in frame[name]])
+
+
+def drop_episodes_like_lerobot(tmp_path: Path, source: Path, *extra: str) -> list[int]:
+    """Runs `clean --resolve drop-episodes` on `source` and lerobot's own `delete_episodes`
+    on a copy of it with the episodes Concord dropped, and checks that the two datasets are
+    the same: frame by frame, episode by episode, in their totals and in their statistics.
+    Task numbers are compared through the tasks' texts: lerobot numbers the kept tasks in
+    the order of a Python set of their texts, which changes from run to run. Returns the
+    dropped episodes.
+    """
+    from lerobot.datasets.dataset_tools import delete_episodes
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "cleaned"
+    clean(source, out, "--resolve", "drop-episodes", *extra)
+    report = json.loads((tmp_path / "cleaned.report.json").read_text())
+    dropped = report["resolve"]["dropped_episodes"]
+    assert dropped, "the demonstrations conflict; drop-episodes should drop some"
+    copy = tmp_path / "source"
+    shutil.copytree(source, copy)
+    theirs_root = tmp_path / "lerobot"
+    delete_episodes(
+        LeRobotDataset("concord/source", root=copy),
+        episode_indices=list(dropped),
+        output_dir=theirs_root,
+        repo_id="concord/lerobot",
+    )
+
+    ours = LeRobotDataset("concord/cleaned", root=out)
+    theirs = LeRobotDataset("concord/lerobot", root=theirs_root)
+    total = LeRobotDataset("concord/source", root=copy).meta.total_episodes
+    assert ours.meta.total_episodes == total - len(dropped)
+    for key in ("total_episodes", "total_frames", "total_tasks", "splits", "features"):
+        assert ours.meta.info[key] == theirs.meta.info[key], key
+    assert len(ours) == len(theirs)
+
+    def task_texts(meta) -> dict[int, str]:
+        return {int(i): str(t) for t, i in zip(meta.tasks.index, meta.tasks["task_index"])}
+
+    ours_tasks, theirs_tasks = task_texts(ours.meta), task_texts(theirs.meta)
+    assert sorted(ours_tasks.values()) == sorted(theirs_tasks.values())
+
+    # Frames: every column (images as their encoded bytes).
+    a, b = parquet_frame(out, "data"), parquet_frame(theirs_root, "data")
+    assert list(a.columns) == list(b.columns)
+    for name in a.columns:
+        if name == "task_index":
+            assert [ours_tasks[i] for i in a[name]] == [theirs_tasks[i] for i in b[name]]
+        elif isinstance(a[name][0], dict):
+            assert [v["bytes"] for v in a[name]] == [v["bytes"] for v in b[name]], name
+        else:
+            np.testing.assert_array_equal(column_values(a, name), column_values(b, name), err_msg=name)
+
+    # Episode metadata: the columns LeRobot reads, and every per-episode statistic.
+    a, b = parquet_frame(out, "meta/episodes"), parquet_frame(theirs_root, "meta/episodes")
+    assert sorted(a.columns) == sorted(b.columns)
+    for name in a.columns:
+        if name == "tasks":
+            assert [list(t) for t in a[name]] == [list(t) for t in b[name]]
+        else:
+            np.testing.assert_array_equal(column_values(a, name), column_values(b, name), err_msg=name)
+
+    # Statistics: aggregated from the kept episodes' as lerobot aggregates them.
+    assert sorted(ours.meta.stats) == sorted(theirs.meta.stats)
+    for feature, stats in theirs.meta.stats.items():
+        assert sorted(ours.meta.stats[feature]) == sorted(stats), feature
+        for stat, value in stats.items():
+            mine = np.asarray(ours.meta.stats[feature][stat])
+            assert mine.shape == np.asarray(value).shape, f"{feature}/{stat}"
+            np.testing.assert_allclose(mine, value, rtol=1e-12, atol=1e-15, err_msg=f"{feature}/{stat}")
+
+    # LeRobot's own __getitem__ gives the same frames.
+    for i in range(len(ours)):
+        x, y = ours[i], theirs[i]
+        assert x.keys() == y.keys()
+        for key in x:
+            if key == "task_index":
+                assert ours_tasks[int(x[key])] == theirs_tasks[int(y[key])]
+            elif key == "task":
+                assert x[key] == y[key]
+            else:
+                np.testing.assert_array_equal(np.asarray(x[key]), np.asarray(y[key]), err_msg=f"{i} {key}")
+    return dropped
+
+
+# The default drops the fixture's last episode; comparing across tasks (`--group none`) drops
+# one in the middle too, so that the episodes after it are renumbered.
+@pytest.mark.parametrize("extra", [[], ["--group", "none"]])
+def test_lerobot_v30_drop_episodes_is_lerobots_delete_episodes(tmp_path, extra):
+    dropped = drop_episodes_like_lerobot(tmp_path, FIXTURES / "lerobot_v30", *extra)
+    if extra:
+        assert min(dropped) < 5, f"{dropped}: this case should renumber kept episodes"
+
+
+def test_lerobot_image_dataset_drop_episodes_is_lerobots_delete_episodes(tmp_path):
+    """An image feature: its frames are parquet structs of PNG bytes, its statistics have
+    the shape (3, 1, 1). Written here with lerobot (episodes of opposite actions over the
+    same random states, one task each, so that they conflict)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (2,), "names": ["x", "y"]},
+        "observation.image": {"dtype": "image", "shape": (8, 8, 3), "names": ["height", "width", "channels"]},
+        "action": {"dtype": "float32", "shape": (2,), "names": ["a_x", "a_y"]},
+    }
+    source = tmp_path / "images"
+    dataset = LeRobotDataset.create("concord/images", fps=10, features=features, root=source, use_videos=False)
+    rng = np.random.default_rng(0)
+    for episode in range(4):
+        for _ in range(12):
+            dataset.add_frame(
+                {
+                    "observation.state": rng.random(2, dtype=np.float32),
+                    "observation.image": rng.integers(0, 256, (8, 8, 3), dtype=np.uint8),
+                    "action": np.array([1.0 if episode % 2 else -1.0, 0.5], dtype=np.float32),
+                    "task": f"task {episode % 2}",
+                }
+            )
+        dataset.save_episode()
+    dataset.finalize()
+    drop_episodes_like_lerobot(tmp_path, source, "--group", "none")
 
 
 def walk(f: h5py.File) -> dict:

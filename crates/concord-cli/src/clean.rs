@@ -23,7 +23,13 @@
 //! are neither state nor action carried through, and only changed action cells rewritten.
 //! A LeRobot dataset is always cleaned into a dataset directory `OUT`, and a robomimic or
 //! Minari file into an HDF5 file or a converted one. Another extension converts (a `.csv`
-//! input cleaned to `.json`, say).
+//! input cleaned to `.json`, say). Under a drop, a CSV drop-in leaves the dropped rows out
+//! and, with `drop-episodes`, a LeRobot v3.0 dataset without videos is written without the
+//! dropped episodes, its indices, tasks, episode metadata, totals and statistics renumbered
+//! and recomputed as LeRobot's own `delete_episodes` does (concord-data's
+//! `lerobot_drop`). The other drop-ins keep every row, and LeRobot cannot express
+//! `drop-segments` (an episode with a stretch cut out): those are refused before any work,
+//! as are LeRobot v2.1 and video datasets under `drop-episodes`.
 //!
 //! # `concord clean --json`
 //!
@@ -87,7 +93,8 @@ pub enum ResolveArg {
     Relabel,
     /// Remove its stretches' rows (trajectories truncated or split).
     DropSegments,
-    /// Remove its whole episodes.
+    /// Remove its whole episodes (a LeRobot v3.0 dataset is written without them,
+    /// renumbered as LeRobot's delete_episodes does).
     DropEpisodes,
 }
 
@@ -270,8 +277,8 @@ pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Output {
     /// A drop-in replacement of the input in its own layout (every input column kept, only
-    /// action cells changed): when `OUT` has the input's format, and always for a LeRobot
-    /// dataset (cleaned into a new dataset directory).
+    /// action cells changed, dropped rows or episodes left out): when `OUT` has the input's
+    /// format, and always for a LeRobot dataset (cleaned into a new dataset directory).
     LikeInput,
     /// The dataset converted to `OUT`'s format.
     Convert(Format),
@@ -299,14 +306,29 @@ impl Output {
             (_, Ok(f)) => Self::Convert(f),
             (_, Err(e)) => return Err(e.into()),
         };
-        // Only a CSV drop-in can leave rows out; the other layouts keep every input row.
-        let drops = args.resolve != ResolveArg::Relabel;
-        if drops && output == Self::LikeInput && input != Format::Csv && input != Format::Json {
+        if output != Self::LikeInput || matches!(input, Format::Csv | Format::Json) {
+            return Ok(output);
+        }
+        // A CSV drop-in leaves any row out, a LeRobot dataset whole episodes; the other
+        // layouts keep every input row.
+        let refusal = match (input, args.resolve) {
+            (_, ResolveArg::Relabel) => None,
+            (Format::LeRobot, ResolveArg::DropEpisodes) => {
+                concord_data::io::lerobot::can_drop_episodes(&args.data.file)?;
+                None
+            }
+            (Format::LeRobot, _) => Some(
+                "cuts stretches out of episodes, which a LeRobot dataset cannot express \
+                 (--resolve drop-episodes deletes whole episodes from it)"
+                    .to_owned(),
+            ),
+            _ => Some(format!(
+                "removes rows, and a {input:?} output in the input's own layout keeps every row"
+            )),
+        };
+        if let Some(why) = refusal {
             return Err(CliError::Usage(format!(
-                "-o {}: --resolve {} removes rows, and a {input:?} output in the input's own \
-                 layout keeps every row (Concord does not renumber episodes); write the kept \
-                 rows to a .csv or .json file instead: the report lists the dropped episodes \
-                 (for a LeRobot dataset, with the lerobot-edit-dataset command that deletes them)",
+                "-o {}: --resolve {} {why}; write the kept rows to a .csv or .json file instead",
                 args.output.display(),
                 args.resolve
                     .to_possible_value()

@@ -242,47 +242,95 @@ fn drops_remove_exactly_the_reported_rows_and_episodes() {
     );
 }
 
-#[test]
-fn a_lerobot_dataset_drops_episodes_into_a_file_not_in_place() {
-    let dir = tempfile::tempdir().unwrap();
-    let dataset = fixture("formats/lerobot_v30");
-    let out = dir.path().join("cleaned");
-    let (code, _, stderr) = run(&[
+/// `concord clean DATASET -o OUT_DIR --resolve ...` on a LeRobot dataset.
+fn clean_lerobot(dataset: &str, out: &Path, resolve: &str) -> (Option<i32>, String, String) {
+    run(&[
         "clean".as_ref(),
         dataset.as_ref(),
         "-o".as_ref(),
         out.as_os_str(),
         "--resolve".as_ref(),
-        "drop-episodes".as_ref(),
-    ]);
-    assert_eq!(code, Some(2), "{stderr}");
-    assert!(
-        stderr.contains("write the kept rows to a .csv or .json file"),
-        "{stderr}"
-    );
-    assert!(!out.exists(), "refused before any work");
+        resolve.as_ref(),
+    ])
+}
 
-    let kept = dir.path().join("kept.csv");
-    let (code, stdout, stderr) = run(&[
-        "clean".as_ref(),
-        dataset.as_ref(),
-        "-o".as_ref(),
-        kept.as_os_str(),
-        "--resolve".as_ref(),
-        "drop-episodes".as_ref(),
-    ]);
+#[test]
+fn a_lerobot_dataset_drops_episodes_into_a_renumbered_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = fixture("formats/lerobot_v30");
+    let out = dir.path().join("cleaned");
+    let (code, stdout, stderr) = clean_lerobot(&dataset, &out, "drop-episodes");
     assert_eq!(code, Some(0), "{stderr}");
     assert!(stdout.contains("lerobot-edit-dataset"), "{stdout}");
     let report: Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("kept.report.json")).unwrap(),
+        &std::fs::read_to_string(dir.path().join("cleaned.report.json")).unwrap(),
     )
     .unwrap();
-    let dropped = report["resolve"]["dropped_episodes"].as_array().unwrap();
+    let dropped: Vec<u32> = report["resolve"]["dropped_episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d.as_u64().unwrap() as u32)
+        .collect();
     assert!(!dropped.is_empty(), "the fixture's episodes conflict");
-    let rows = read(&kept, &ReadOptions::default()).unwrap();
-    assert!(
-        rows.trajectory()
-            .iter()
-            .all(|t| !dropped.iter().any(|d| d.as_u64() == Some(u64::from(*t))))
+    // The output is a dataset of the kept episodes, numbered 0, 1, ..
+    let options = ReadOptions::default();
+    let original = read(Path::new(&dataset), &options).unwrap();
+    let kept = read(&out, &options).unwrap();
+    let kept_rows: Vec<usize> = (0..original.len())
+        .filter(|&r| !dropped.contains(&original.trajectory()[r]))
+        .collect();
+    assert_eq!(kept.len(), kept_rows.len());
+    assert_eq!(
+        kept.states(),
+        original.select_rows(&kept_rows).unwrap().states()
     );
+    let episodes = 6 - dropped.len();
+    assert_eq!(
+        kept.trajectory_ids(),
+        (0..episodes as u32).collect::<Vec<_>>()
+    );
+    let info: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["total_episodes"], episodes);
+    assert_eq!(info["total_frames"], kept.len());
+    // `concord verify` checks the dataset against the report.
+    let (code, _, stderr) = run(&["verify".as_ref(), out.as_os_str()]);
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn a_lerobot_dataset_refuses_drop_segments_and_v21_drop_episodes_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cleaned");
+    for (dataset, resolve, says) in [
+        (
+            "formats/lerobot_v30",
+            "drop-segments",
+            "cuts stretches out of episodes",
+        ),
+        (
+            "formats/lerobot_v21",
+            "drop-episodes",
+            "convert_dataset_v21_to_v30",
+        ),
+    ] {
+        let (code, _, stderr) = clean_lerobot(&fixture(dataset), &out, resolve);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains(says), "{stderr}");
+        assert!(
+            stderr.contains("write the kept rows to a .csv or .json"),
+            "{stderr}"
+        );
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(!out.exists(), "refused before any work");
+    }
+
+    let kept = dir.path().join("kept.csv");
+    let (code, stdout, stderr) =
+        clean_lerobot(&fixture("formats/lerobot_v30"), &kept, "drop-segments");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("drop-segments"), "{stdout}");
+    assert!(read(&kept, &ReadOptions::default()).unwrap().len() < 305);
 }
