@@ -126,16 +126,8 @@ fn table(path: &Path, file: &File, name: &str, limits: &Limits) -> Result<Table,
             ),
         ));
     }
-    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
-        return Err(format_error(
-            path,
-            format!(
-                "'{name}' row {}, column {}: {} is not a finite number",
-                pos / width.max(1),
-                pos % width.max(1),
-                values[pos]
-            ),
-        ));
+    if let Some(what) = super::non_finite(&values, width) {
+        return Err(format_error(path, format!("'{name}' {what}")));
     }
     Ok(Table {
         rows,
@@ -586,6 +578,17 @@ impl RawFloats {
         }
     }
 
+    /// Each run's file offset and the bytes `values` (the whole dataset's) give it.
+    fn encoded<'v>(&'v self, values: &'v [f64]) -> impl Iterator<Item = (u64, Vec<u8>)> + 'v {
+        self.runs.iter().map(|(at, range)| {
+            let bytes = values[range.clone()]
+                .iter()
+                .flat_map(|&v| self.encode(v))
+                .collect();
+            (*at, bytes)
+        })
+    }
+
     fn overwrite(
         &self,
         path: &Path,
@@ -597,12 +600,8 @@ impl RawFloats {
             path: path.to_path_buf(),
             source,
         };
-        for (at, range) in &self.runs {
-            let bytes: Vec<u8> = values[range.clone()]
-                .iter()
-                .flat_map(|&v| self.encode(v))
-                .collect();
-            file.seek(SeekFrom::Start(*at)).map_err(write_error)?;
+        for (at, bytes) in self.encoded(values) {
+            file.seek(SeekFrom::Start(at)).map_err(write_error)?;
             file.write_all(&bytes).map_err(write_error)?;
         }
         Ok(())
@@ -622,14 +621,10 @@ impl RawFloats {
             path: path.to_path_buf(),
             source,
         };
-        for (at, range) in &self.runs {
-            let mut bytes = vec![0; range.len() * self.size];
-            file.seek(SeekFrom::Start(*at)).map_err(read_error)?;
+        for (at, expected) in self.encoded(values) {
+            let mut bytes = vec![0; expected.len()];
+            file.seek(SeekFrom::Start(at)).map_err(read_error)?;
             file.read_exact(&mut bytes).map_err(read_error)?;
-            let expected: Vec<u8> = values[range.clone()]
-                .iter()
-                .flat_map(|&v| self.encode(v))
-                .collect();
             if bytes != expected {
                 return Err(format_error(
                     input,

@@ -193,13 +193,8 @@ fn numbers(path: &Path, name: &str, array: &dyn Array) -> Result<Numbers, DataEr
     let width = shape.iter().product::<usize>();
     let values = scalars(leaves.as_ref())
         .ok_or_else(|| bad(format!("type {} is not numeric", array.data_type())))?;
-    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
-        return Err(bad(format!(
-            "row {}, value {}: {} is not a finite number",
-            pos / width.max(1),
-            pos % width.max(1),
-            values[pos]
-        )));
+    if let Some(what) = super::non_finite(&values, width) {
+        return Err(bad(what));
     }
     Ok(Numbers {
         width,

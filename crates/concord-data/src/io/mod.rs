@@ -353,6 +353,19 @@ fn read_error(path: &Path) -> impl FnOnce(std::io::Error) -> DataError + '_ {
     }
 }
 
+/// Where `values`, laid out `width` to a row, first hold something that is not a finite
+/// number: "row R, column C: V is not a finite number".
+fn non_finite(values: &[f64], width: usize) -> Option<String> {
+    let width = width.max(1);
+    let pos = values.iter().position(|v| !v.is_finite())?;
+    Some(format!(
+        "row {}, column {}: {} is not a finite number",
+        pos / width,
+        pos % width,
+        values[pos]
+    ))
+}
+
 fn format_error(path: &Path, message: impl Into<String>) -> DataError {
     DataError::Format {
         path: PathBuf::from(path),

@@ -125,17 +125,8 @@ pub(super) fn read_array(
         (Order::Fortran, [rows, cols]) => fortran_to_c(&values, *rows, *cols),
         _ => values,
     };
-    if let Some(pos) = values.iter().position(|v| !v.is_finite()) {
-        let cols = shape.get(1).copied().unwrap_or(1).max(1);
-        return Err(format_error(
-            path,
-            format!(
-                "'{name}' row {}, column {}: {} is not a finite number",
-                pos / cols,
-                pos % cols,
-                values[pos]
-            ),
-        ));
+    if let Some(what) = super::non_finite(&values, shape.get(1).copied().unwrap_or(1)) {
+        return Err(format_error(path, format!("'{name}' {what}")));
     }
     let single = ty.type_char() == TypeChar::Float && ty.size_field() == 4;
     Ok(Array {
