@@ -9,8 +9,9 @@
 //! ```
 //!
 //! `KEY=VALUE` arguments override the joint settings (`reach`, `opposition`, `moving`,
-//! `max_gap`, `rounds`; for tuning sweeps) and `only=TEXT` runs the families whose name
-//! contains `TEXT`. `time` times one single pass over ~2,000 rows, thesis rule and joint.
+//! `max_gap`, `rounds`, `fork`, `fork_cosine`, `horizon`; for tuning sweeps) and
+//! `only=TEXT` runs the families whose name contains `TEXT`. `time` times one single pass
+//! over ~2,000 rows, thesis rule and joint.
 //!
 //! Seeds (docs/options.md): tuning sets are 1001..=1020, evaluation sets 1..=20 (1-5 are
 //! the benchmark suite's). Defaults are chosen on tuning sets only. `SETS` (default 20)
@@ -76,6 +77,9 @@ fn main() -> ExitCode {
             "moving" => params.moving = number,
             "max_gap" => params.max_gap = number as u32,
             "rounds" => params.rounds = number as usize,
+            "fork" => params.fork = number,
+            "fork_cosine" => params.fork_cosine = number,
+            "horizon" => params.horizon = number as u32,
             "only" => only = Some(value.to_owned()),
             _ => {
                 eprintln!("resolution: unknown setting {key}");

@@ -197,6 +197,15 @@ pub struct JointParams {
     pub max_gap: u32,
     /// Most growth rounds (at least 1). Default 8.
     pub rounds: usize,
+    /// Forks: two rows whose motions differ (cosine at most `fork_cosine`, not opposing)
+    /// and converge across each other also conflict when their trajectories part: within
+    /// `horizon` steps each one's path leaves the other's by more than `fork` conflict
+    /// radii. `0` switches forks off. Default 3.
+    pub fork: f64,
+    /// The cosine below which two motions may fork (in `(-opposition, 1)`). Default 0.7.
+    pub fork_cosine: f64,
+    /// Steps of each trajectory's future the fork test compares. Default 20.
+    pub horizon: u32,
 }
 
 impl Default for JointParams {
@@ -207,6 +216,9 @@ impl Default for JointParams {
             moving: 0.25,
             max_gap: 3,
             rounds: 8,
+            fork: 3.0,
+            fork_cosine: 0.7,
+            horizon: 20,
         }
     }
 }
@@ -225,6 +237,15 @@ impl JointParams {
         }
         if self.rounds == 0 {
             return bad("the joint resolution needs at least one round".into());
+        }
+        if !(self.fork.is_finite() && self.fork >= 0.0) {
+            return bad(format!("fork must be at least 0, got {}", self.fork));
+        }
+        if !(self.fork_cosine > -self.opposition && self.fork_cosine < 1.0) {
+            return bad(format!(
+                "fork_cosine {} is outside (-opposition, 1)",
+                self.fork_cosine
+            ));
         }
         Ok(())
     }

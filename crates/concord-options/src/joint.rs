@@ -12,11 +12,20 @@
 //!    between them), so a policy that averages them is pulled to the middle and stalls.
 //!    Scale-free: every bar is a ratio of the data's own motions and step lengths, no
 //!    declared range is read.
+//!    Two rows also conflict when they **fork**: their motions differ without opposing
+//!    (cosine at most `fork_cosine`, above `-opposition`), they cross (their relative motion
+//!    closes the gap), each keeps its motion over its next steps (a branch, not the last
+//!    step before a turn), and their trajectories part: within `horizon` steps each one's
+//!    path leaves the other's by more than `fork` radii. A policy that averages them goes
+//!    between the branches, where no demonstrator went.
 //! 3. **Classes.** Conflicting rows, and conflicting rows within `reach` of each other, form
 //!    one option class per connected region.
 //! 4. **Options.** Each trajectory's rows in a class form stretches (contiguous steps, gaps
 //!    of at most `max_gap` filled); stretches that move the same way (positive cosine of
-//!    their mean motions) are one option.
+//!    their mean motions) are one option. A class without a head-on pair (a fork's) is
+//!    grouped, voted and rewritten on the motions *across* its mean flow, which its branches
+//!    share; in later rounds a row such a class rewrote skips the path tests (its recorded
+//!    future is the losing branch's, no longer where it goes).
 //! 5. **Vote.** The option shown by the most trajectories in and around the class (rows
 //!    within `reach` that move its way count for it) wins; ties go to more rows, then to the
 //!    option found first.
@@ -83,8 +92,10 @@ pub(crate) fn resolve(
     let mut partners = vec![0usize; n];
     let mut seeds = Vec::new();
     let mut grown = 0;
+    // Rows of pairs that meet head on (the others' pairs are forks).
+    let mut met = vec![false; n];
     for round in 0..params.rounds {
-        let pairs = world.conflicts(&current)?;
+        let pairs = world.conflicts(&current, &plan.forked, &mut met)?;
         if round == 0 {
             for &(i, j) in &pairs {
                 partners[i] += 1;
@@ -118,7 +129,7 @@ pub(crate) fn resolve(
         if !grew && fresh.is_empty() {
             break;
         }
-        plan = world.plan(&mut sets, &in_class)?;
+        plan = world.plan(&mut sets, &in_class, &met)?;
         current = world.settle(&mut plan)?;
     }
     for stretch in &mut plan.stretches {
@@ -363,7 +374,14 @@ impl<'a> World<'a> {
     }
 
     /// Conflicting pairs `(i, j)`, `i < j`, under `actions`, ascending.
-    fn conflicts(&self, actions: &Matrix) -> Result<Vec<(usize, usize)>, OptionsError> {
+    /// `forked`: rows a fork's class rewrote (their recorded futures no longer say where
+    /// they go).
+    fn conflicts(
+        &self,
+        actions: &Matrix,
+        forked: &std::collections::BTreeSet<usize>,
+        met: &mut [bool],
+    ) -> Result<Vec<(usize, usize)>, OptionsError> {
         let motion = self.motions(actions);
         let moving: Vec<bool> = motion.iter().map(|m| norm(m) >= self.moving).collect();
         let traj = self.data.trajectory();
@@ -378,6 +396,10 @@ impl<'a> World<'a> {
                     continue;
                 }
                 if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
+                    met[i] = true;
+                    met[j] = true;
+                    pairs.push((i, j));
+                } else if self.fork(i, j, &motion, forked) {
                     pairs.push((i, j));
                 }
             }
@@ -393,18 +415,93 @@ impl<'a> World<'a> {
         if cosine(mi, mj) > -self.params.opposition {
             return false;
         }
-        // Only the components in which the two motions oppose: what both share (the
-        // forward speed of two sidesteps) moves neither towards the other.
+        self.closing(i, j, mi, mj) || (self.map.is_none() && distance == 0.0)
+    }
+
+    /// Whether the relative motion of rows `i` and `j` closes the gap between them in the
+    /// components where their motions oppose: what both share (the forward speed of two
+    /// sidesteps) moves neither towards the other.
+    fn closing(&self, i: usize, j: usize, mi: &[f64], mj: &[f64]) -> bool {
         let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
             .filter(|&c| mi[c] * mj[c] < 0.0)
             .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
             .sum();
-        closing < 0.0 || (self.map.is_none() && distance == 0.0)
+        closing < 0.0
+    }
+
+    /// Whether rows `i` and `j` (near each other, both moving, of different trajectories)
+    /// fork: their motions differ without opposing, they cross each other, and their
+    /// trajectories part — a policy that averages them goes between the two branches,
+    /// where neither demonstrator went. A row that only starts a manoeuvre a step later
+    /// than its neighbour follows the neighbour's path and does not part from it.
+    fn fork(
+        &self,
+        i: usize,
+        j: usize,
+        motion: &[Vec<f64>],
+        forked: &std::collections::BTreeSet<usize>,
+    ) -> bool {
+        if self.params.fork == 0.0 || self.map.is_none() {
+            return false;
+        }
+        let (mi, mj) = (&motion[i], &motion[j]);
+        let c = cosine(mi, mj);
+        // A row a fork's class rewrote no longer goes where its recorded future does: it
+        // follows the winner's branch, so its disagreement with a neighbour is no shared path.
+        let rewritten = |r: usize| forked.contains(&r);
+        // Crossing: the relative motion closes the gap (every component: the branches'
+        // shared motion is about the same for both, so it adds little either way).
+        let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
+            .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
+            .sum();
+        c <= self.params.fork_cosine
+            && c > -self.params.opposition
+            && closing < 0.0
+            && (rewritten(i)
+                || rewritten(j)
+                || (self.keeps_going(i, motion)
+                    && self.keeps_going(j, motion)
+                    && self.leaves(i, j)
+                    && self.leaves(j, i)))
+    }
+
+    /// Whether row `r`'s trajectory keeps moving its way over the next steps: a branch, not
+    /// the last step before a turn (a row still going forward beside a neighbour that has
+    /// begun to sidestep is geometrically a fork, but its own next steps turn).
+    fn keeps_going(&self, r: usize, motion: &[Vec<f64>]) -> bool {
+        let (t, p) = self.place[r];
+        let rows = &self.trajectories[t];
+        let next = &rows[p + 1..(p + 1 + FORK_STEPS).min(rows.len())];
+        !next.is_empty()
+            && next
+                .iter()
+                .all(|&s| cosine(&motion[s], &motion[r]) >= FORK_PERSISTENCE)
+    }
+
+    /// Whether row `i`'s trajectory, within `horizon` steps, reaches a state farther than
+    /// `fork` radii from every state of row `j`'s trajectory over twice that horizon.
+    fn leaves(&self, i: usize, j: usize) -> bool {
+        let h = self.params.horizon as usize;
+        let ((ti, pi), (tj, pj)) = (self.place[i], self.place[j]);
+        let (a, b) = (&self.trajectories[ti], &self.trajectories[tj]);
+        let path = &b[pj..(pj + 2 * h + 1).min(b.len())];
+        let bar = self.params.fork * self.radius;
+        a[pi + 1..(pi + h + 1).min(a.len())].iter().any(|&r| {
+            path.iter()
+                .all(|&s| distance(self.states.row(r), self.states.row(s)) > bar)
+        })
     }
 
     /// Classes, options, winners and rewrites for the current membership, from the original
     /// actions.
-    fn plan(&self, sets: &mut UnionFind, in_class: &[bool]) -> Result<Plan, OptionsError> {
+    /// A class without a pair that meets head on (`met`) is a fork's, resolved across its
+    /// mean flow.
+    fn plan(
+        &self,
+        sets: &mut UnionFind,
+        in_class: &[bool],
+        met: &[bool],
+    ) -> Result<Plan, OptionsError> {
         let n = self.data.len();
         let original = self.data.actions();
         let motion = self.motions(original);
@@ -424,9 +521,18 @@ impl<'a> World<'a> {
         }
         let mut plan = Plan::default();
         for (g, rows) in groups.iter().enumerate() {
-            if let Some(class) = self.class(g, rows, &owner, &motion, &mut plan)? {
-                plan.classes.push(class);
-            }
+            // A fork: the branches share their motion along the class' mean flow; what
+            // they disagree on is the motion across it.
+            let across = || Motions::across(&motion, rows, self.motion_dim);
+            let class = if rows.iter().any(|&r| met[r]) {
+                match self.class(g, rows, &owner, &Motions::own(&motion), &mut plan)? {
+                    Some(class) => Some(class),
+                    None => self.class(g, rows, &owner, &across(), &mut plan)?,
+                }
+            } else {
+                self.class(g, rows, &owner, &across(), &mut plan)?
+            };
+            plan.classes.extend(class);
         }
         Ok(plan)
     }
@@ -438,7 +544,7 @@ impl<'a> World<'a> {
         group: usize,
         rows: &[usize],
         owner: &[Option<usize>],
-        motion: &[Vec<f64>],
+        motion: &Motions<'_>,
         plan: &mut Plan,
     ) -> Result<Option<PlannedClass>, OptionsError> {
         let original = self.data.actions();
@@ -484,10 +590,7 @@ impl<'a> World<'a> {
         order.sort_by_key(|&s| (usize::MAX - stretches[s].len(), stretches[s][0]));
         let mut assigned = vec![0usize; stretches.len()];
         for &s in &order {
-            let mean = mean_of(
-                stretches[s].iter().map(|&r| motion[r].as_slice()),
-                self.motion_dim,
-            );
+            let mean = mean_of(stretches[s].iter().map(|&r| motion.of(r)), self.motion_dim);
             let best = directions
                 .iter()
                 .enumerate()
@@ -536,10 +639,10 @@ impl<'a> World<'a> {
         for &r in rows {
             for nb in self.tree.within(self.states.row(r), self.radius)? {
                 let j = nb.row;
-                if member.contains(&j) || norm(&motion[j]) < self.moving {
+                if member.contains(&j) || norm(&motion.of(j)) < self.moving {
                     continue;
                 }
-                if let Some(o) = best_option(&motion[j]) {
+                if let Some(o) = best_option(&motion.of(j)) {
                     voters[o].push(traj[j]);
                 }
             }
@@ -574,11 +677,12 @@ impl<'a> World<'a> {
         // demonstrator of the winning option just outside the class): the actions a rewrite
         // may copy.
         let winner_like = |r: usize| {
-            norm(&motion[r]) >= self.moving
-                && best_option(&motion[r]) == Some(winner)
-                && cosine(&motion[r], &directions[winner]) >= self.params.opposition
+            let m = motion.of(r);
+            norm(&m) >= self.moving
+                && best_option(&m) == Some(winner)
+                && cosine(&m, &directions[winner]) >= self.params.opposition
         };
-        if !(0..motion.len()).any(winner_like) {
+        if !(0..self.data.len()).any(winner_like) {
             return Ok(None);
         }
         let class_id = plan.classes.len();
@@ -592,13 +696,15 @@ impl<'a> World<'a> {
             for &r in rows {
                 // Only what opposes the winner is the conflict; a row that goes forward
                 // like every option keeps its action.
-                if cosine(&motion[r], &directions[winner]) > -self.params.opposition {
+                let m = motion.of(r);
+                let across_still = motion.is_across() && norm(&m) < self.moving;
+                if across_still || cosine(&m, &directions[winner]) > -self.params.opposition {
                     continue;
                 }
                 // The source must reverse the row's motion, the conflict's other side: a
                 // winner's row that only goes forward would trade the conflict for a third
                 // behaviour.
-                let reverses = |s: usize| cosine(&motion[s], &motion[r]) <= -self.params.opposition;
+                let reverses = |s: usize| cosine(&motion.of(s), &m) <= -self.params.opposition;
                 let Some(source) = self.likest_within(r, |s| winner_like(s) && reverses(s))? else {
                     plan.stuck.push((r, class_id, from));
                     continue;
@@ -606,6 +712,9 @@ impl<'a> World<'a> {
                 let new = self.copied(r, source);
                 if new.as_slice() != original.row(r) {
                     plan.rewrites.insert(r, new);
+                    if motion.is_across() {
+                        plan.forked.insert(r);
+                    }
                 }
             }
             plan.stretches.push(Stretch {
@@ -749,12 +858,55 @@ impl World<'_> {
     }
 }
 
+/// Steps over which a forking row must keep its motion, and the cosine it must keep.
+const FORK_STEPS: usize = 3;
+const FORK_PERSISTENCE: f64 = 0.9;
+
+/// The motions a class is resolved on: the rows' own, or for a fork their parts across the
+/// class' mean flow (what the branches share along it moves neither branch's way).
+struct Motions<'m> {
+    all: &'m [Vec<f64>],
+    /// The class' mean flow, a unit vector (`None`: the rows' own motions).
+    flow: Option<Vec<f64>>,
+}
+
+impl<'m> Motions<'m> {
+    fn own(all: &'m [Vec<f64>]) -> Self {
+        Self { all, flow: None }
+    }
+
+    fn across(all: &'m [Vec<f64>], rows: &[usize], width: usize) -> Self {
+        let mean = mean_of(rows.iter().map(|&r| all[r].as_slice()), width);
+        let length = norm(&mean);
+        let flow = (length > 0.0).then(|| mean.iter().map(|m| m / length).collect());
+        Self { all, flow }
+    }
+
+    fn is_across(&self) -> bool {
+        self.flow.is_some()
+    }
+
+    /// Row `r`'s motion as this class sees it.
+    fn of(&self, r: usize) -> std::borrow::Cow<'_, [f64]> {
+        let own = self.all[r].as_slice();
+        match &self.flow {
+            None => std::borrow::Cow::Borrowed(own),
+            Some(flow) => {
+                let along: f64 = own.iter().zip(flow).map(|(m, f)| m * f).sum();
+                own.iter().zip(flow).map(|(m, f)| m - along * f).collect()
+            }
+        }
+    }
+}
+
 /// The classes of one round and the rewrites they imply.
 #[derive(Default)]
 struct Plan {
     classes: Vec<PlannedClass>,
     stretches: Vec<Stretch>,
     rewrites: std::collections::BTreeMap<usize, Vec<f64>>,
+    /// The rewritten rows of classes resolved across their flow (forks).
+    forked: std::collections::BTreeSet<usize>,
     /// Rows that oppose their class' winner with no winner's row near them to copy: row,
     /// class, the option it keeps.
     stuck: Vec<(usize, usize, usize)>,
@@ -934,11 +1086,11 @@ fn cosine(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / (na * nb)
 }
 
-fn mean_of<'v>(rows: impl Iterator<Item = &'v [f64]>, width: usize) -> Vec<f64> {
+fn mean_of<R: AsRef<[f64]>>(rows: impl Iterator<Item = R>, width: usize) -> Vec<f64> {
     let mut sum = vec![0.0; width];
     let mut n = 0usize;
     for row in rows {
-        sum.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+        sum.iter_mut().zip(row.as_ref()).for_each(|(s, v)| *s += v);
         n += 1;
     }
     sum.iter().map(|s| s / n.max(1) as f64).collect()

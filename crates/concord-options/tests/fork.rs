@@ -1,8 +1,8 @@
-//! Forks (docs/options.md, "Forks are not conflicts yet"): two demonstrators that share a
-//! large forward motion and steer to opposite sides around an obstacle. The joint default
-//! only calls opposing motions a conflict, so it leaves a fork alone today; the test that a
-//! fork is resolved is kept, ignored, as the statement of what is missing. A fast and a
-//! slow demonstrator going the same way must never be a conflict.
+//! Forks (docs/options.md, "Forks"): two demonstrators that share a large forward motion
+//! and steer to opposite sides around an obstacle. The joint default calls them a conflict
+//! when they cross and their paths part, and resolves the class across its mean flow
+//! (`a_fork_is_resolved` failed, and was kept ignored, while only opposing motions were
+//! conflicts). A fast and a slow demonstrator going the same way must never be a conflict.
 
 use concord_data::progress::Silent;
 use concord_data::{Dataset, Matrix};
@@ -95,9 +95,8 @@ fn a_fast_and_a_slow_demonstrator_going_the_same_way_are_left_alone() {
 /// A fork: forward 0.8, lateral +0.6 or -0.6 (cosine of the branches 0.28, above
 /// `-opposition`). The judge counts it (opposite lateral signs, |a| >= 0.5, converging);
 /// a resolution must rewrite the losing branch to demonstrated winner actions, whole
-/// stretches, leaving no pair. Fails today: the joint default finds no class.
+/// stretches, leaving no pair.
 #[test]
-#[ignore = "fork conflicts are not detected by the joint default (docs/options.md)"]
 fn a_fork_is_resolved() {
     for seed in 0..4 {
         let data = demos(30, seed, 0.8, |t| if t % 2 == 0 { 0.6 } else { -0.6 });
