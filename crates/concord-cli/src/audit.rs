@@ -26,10 +26,12 @@
 //! | `conflict.svg` | the state plane, each row coloured by its largest conflict, one panel per action column (one colour scale for all, so columns compare) |
 //! | `uncertainty.svg` | the state plane coloured by the split network's variance, one panel per action column |
 //! | `clusters.svg` | the state plane with the rows of each option class coloured by class, one panel per action column |
-//! | `histograms.svg` | per option class, the histogram of its actions with the label it would get (only when there are classes) |
+//! | `histograms.svg` | per option class (the 12 largest), the histogram of its actions with the label it would get (only when there are classes) |
 //!
 //! The state plane is the first two state columns; with a single state column it is that
-//! column against the panel's action column. `plot_axes` in the JSON names them.
+//! column against the panel's action column. `plot_axes` in the JSON names them. A figure
+//! draws at most [`MAX_POINTS_PER_FIGURE`] points (one row in `k` beyond that, said in each
+//! panel's title); the JSON has every row.
 //!
 //! # `audit.json`
 //!
@@ -480,9 +482,18 @@ fn figures(
         label: "max conflict".into(),
         range: Some((0.0, if largest > 0.0 { largest } else { 1.0 })),
     };
+    let shown = Shown::of(data.len(), dims.len());
     let shaded = |k: usize, title: String, value: Vec<f64>, scale: Scale| {
-        let (axes, points) = plane.coordinates(data, k);
-        Panel::shaded(title, axes, "", points, value, scale)
+        let (axes, (x, y)) = plane.coordinates(data, k);
+        let points = (shown.pick(&x), shown.pick(&y));
+        Panel::shaded(
+            shown.titled(title),
+            axes,
+            "",
+            points,
+            shown.pick(&value),
+            scale,
+        )
     };
     let conflict = Figure {
         name: CONFLICT.into(),
@@ -533,26 +544,31 @@ fn figures(
             .iter()
             .enumerate()
             .map(|(k, name)| {
-                let (axes, points) = plane.coordinates(data, k);
+                let (axes, (x, y)) = plane.coordinates(data, k);
+                let points = (shown.pick(&x), shown.pick(&y));
                 let n = report
                     .classes
                     .iter()
                     .filter(|c| c.dimensions.contains(name))
                     .count();
                 Panel::clusters(
-                    format!("action {name}: option classes: {n}"),
+                    shown.titled(format!("action {name}: option classes: {n}")),
                     axes,
                     "option class",
                     points,
-                    membership[k].clone(),
+                    shown.pick(&membership[k]),
                 )
             })
             .collect(),
     };
     let mut out = vec![conflict, uncertainty, clusters];
-    let histograms: Vec<Panel> = report
-        .classes
-        .iter()
+    // The largest classes only: hundreds of panels make a page no one reads (and an SVG
+    // tens of thousands of pixels tall); audit.json lists every class.
+    let mut largest: Vec<&OptionClass> = report.classes.iter().collect();
+    largest.sort_by_key(|c| (usize::MAX - c.rows.len(), c.id));
+    largest.truncate(MAX_HISTOGRAM_CLASSES);
+    let histograms: Vec<Panel> = largest
+        .into_iter()
         .flat_map(|c| {
             c.dimensions.iter().zip(&c.histogram).zip(&c.label).map(
                 move |((name, bins), &label)| {
@@ -568,12 +584,60 @@ fn figures(
     if !histograms.is_empty() {
         out.push(Figure {
             name: HISTOGRAMS.into(),
-            title: "Actions per option class".into(),
+            title: if report.classes.len() > MAX_HISTOGRAM_CLASSES {
+                format!(
+                    "Actions per option class: the {MAX_HISTOGRAM_CLASSES} largest of {} (all in audit.json)",
+                    report.classes.len()
+                )
+            } else {
+                "Actions per option class".into()
+            },
             columns: histograms.len().min(3),
             panels: histograms,
         });
     }
     out
+}
+
+/// Histogram panels are drawn for this many of the largest classes.
+const MAX_HISTOGRAM_CLASSES: usize = 12;
+
+/// Points drawn per state-plane figure, over all its panels: keeps every SVG a few
+/// megabytes at most (about 60 bytes a point) whatever the number of rows.
+const MAX_POINTS_PER_FIGURE: usize = 60_000;
+
+/// The rows a state-plane figure draws: all of them, or every `stride`-th when there are
+/// more than its panels' share of [`MAX_POINTS_PER_FIGURE`] (the same rows in every panel
+/// and figure, so they compare; audit.json has every row).
+struct Shown {
+    rows: usize,
+    stride: usize,
+}
+
+impl Shown {
+    fn of(rows: usize, panels: usize) -> Self {
+        let per_panel = (MAX_POINTS_PER_FIGURE / panels.max(1)).max(1);
+        Self {
+            rows,
+            stride: rows.div_ceil(per_panel).max(1),
+        }
+    }
+
+    fn pick<T: Clone>(&self, values: &[T]) -> Vec<T> {
+        values.iter().step_by(self.stride).cloned().collect()
+    }
+
+    /// `title`, saying which rows are drawn when not all are.
+    fn titled(&self, title: String) -> String {
+        if self.stride == 1 {
+            title
+        } else {
+            format!(
+                "{title} (one row in {} of {} drawn)",
+                self.stride, self.rows
+            )
+        }
+    }
 }
 
 fn histogram_panel(
@@ -844,4 +908,33 @@ fn print_text(audit: &Audit<'_>, dir: &Path) {
         audit.option_classes.would_change
     );
     println!("wrote {}", dir.join(HTML).display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_large_figure_draws_every_stride_th_row_and_says_so() {
+        let all = Shown::of(1_000, 7);
+        assert_eq!(all.stride, 1);
+        assert_eq!(all.titled("t".into()), "t");
+        let rows: Vec<usize> = (0..300_000).collect();
+        let shown = Shown::of(rows.len(), 7);
+        let picked = shown.pick(&rows);
+        assert!(
+            picked.len() * 7 <= MAX_POINTS_PER_FIGURE,
+            "{}",
+            picked.len()
+        );
+        assert!(
+            picked.len() * 7 * 2 > MAX_POINTS_PER_FIGURE,
+            "not thinned too far"
+        );
+        assert_eq!(picked[1] - picked[0], shown.stride);
+        assert_eq!(
+            shown.titled("t".into()),
+            format!("t (one row in {} of 300000 drawn)", shown.stride)
+        );
+    }
 }
