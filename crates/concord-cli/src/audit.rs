@@ -603,8 +603,8 @@ fn figures(
 const MAX_HISTOGRAM_CLASSES: usize = 12;
 
 /// Points drawn per state-plane figure, over all its panels: keeps every SVG a few
-/// megabytes at most (about 60 bytes a point) whatever the number of rows.
-const MAX_POINTS_PER_FIGURE: usize = 60_000;
+/// megabytes at most (about 92 bytes a point, measured) whatever the number of rows.
+const MAX_POINTS_PER_FIGURE: usize = 40_000;
 
 /// The rows a state-plane figure draws: all of them, or every `stride`-th when there are
 /// more than its panels' share of [`MAX_POINTS_PER_FIGURE`] (the same rows in every panel
