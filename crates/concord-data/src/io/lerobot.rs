@@ -354,6 +354,16 @@ pub(super) fn read_frames(files: &[PathBuf], keys: &[&str]) -> Result<Frames, Da
         }
         rows_per_file.push(rows);
     }
+    // Files without a row leave a key unseen: it reads as an empty scalar column (so that
+    // every key the caller asked for is there to index).
+    for &key in keys {
+        columns.entry(key.to_owned()).or_insert(Numbers {
+            width: 1,
+            shape: Vec::new(),
+            integer: false,
+            values: Vec::new(),
+        });
+    }
     Ok(Frames {
         rows_per_file,
         columns,
