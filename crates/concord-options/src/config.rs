@@ -396,3 +396,38 @@ impl OptionClassConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joint(change: impl Fn(&mut JointParams)) -> Result<(), OptionsError> {
+        let mut params = JointParams::default();
+        change(&mut params);
+        OptionClassConfig {
+            resolution: Resolution::Joint(params),
+            ..OptionClassConfig::default()
+        }
+        .validate()
+    }
+
+    #[test]
+    fn joint_settings_outside_their_domains_are_refused() {
+        assert!(joint(|_| {}).is_ok());
+        assert!(joint(|p| p.fork = 0.0).is_ok(), "0 switches forks off");
+        let refused: [(&str, fn(&mut JointParams)); 8] = [
+            ("reach", |p| p.reach = 0.0),
+            ("opposition", |p| p.opposition = 1.0),
+            ("moving", |p| p.moving = 1.5),
+            ("round", |p| p.rounds = 0),
+            ("fork", |p| p.fork = -1.0),
+            ("fork", |p| p.fork = f64::NAN),
+            ("fork_cosine", |p| p.fork_cosine = 1.0),
+            ("fork_cosine", |p| p.fork_cosine = -0.3),
+        ];
+        for (name, change) in refused {
+            let err = joint(change).unwrap_err().to_string();
+            assert!(err.contains(name), "{name}: {err}");
+        }
+    }
+}
