@@ -415,7 +415,8 @@ mod tests {
     fn joint_settings_outside_their_domains_are_refused() {
         assert!(joint(|_| {}).is_ok());
         assert!(joint(|p| p.fork = 0.0).is_ok(), "0 switches forks off");
-        let refused: [(&str, fn(&mut JointParams)); 8] = [
+        type Change = fn(&mut JointParams);
+        let refused: [(&str, Change); 8] = [
             ("reach", |p| p.reach = 0.0),
             ("opposition", |p| p.opposition = 1.0),
             ("moving", |p| p.moving = 1.5),

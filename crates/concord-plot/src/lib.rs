@@ -59,10 +59,11 @@
 //!   [`Layer::Shaded`] gets a colour bar with its scale's label beside the panel, in viridis
 //!   (computed here from nine stops of matplotlib's table); values beyond a fixed scale
 //!   range take the end colours. Clusters use tab10 without grey; noise is light grey.
-//! - The legend goes where its box hides the fewest drawn marks (corners first, then the
-//!   middles of the sides), like matplotlib's "best". Panels are 460 x 360 px plus 100 px
-//!   per colour bar, widened when a caption or the figure title would not fit (plotters
-//!   does not wrap text); `columns` panels per row, fewer when there are fewer panels.
+//! - The legend goes beside the axes, between the data area and any colour bar, one entry
+//!   below the other: it never covers data. Panels are 460 x 360 px plus 100 px per colour
+//!   bar plus the legend's width, widened when a caption or the figure title would not fit
+//!   (plotters does not wrap text); `columns` panels per row, fewer when there are fewer
+//!   panels.
 //! - Axes without a fixed range fit the drawn data with 5% padding; data outside a fixed
 //!   range is clipped (plotters itself does not clip). Every range is kept within ±1e300
 //!   and at least 1e-9 of its magnitude wide (plotters' tick search does not end on
@@ -84,7 +85,7 @@
 //! and freetype) or `ab_glyph` features it falls back to a built-in width estimate for
 //! layout, which is all a vector backend needs, so no font files are read at build or run
 //! time; the tests assert that every title, label, tick, legend entry and colour-bar label
-//! is present as text. plotters brings its axes, tick placement and legend box; the
+//! is present as text. plotters brings its axes and tick placement; the legend,
 //! geometry, clipping, colours and colour bars are done here.
 
 mod clip;

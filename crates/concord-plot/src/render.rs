@@ -9,6 +9,7 @@ use std::fmt::Display;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::clip;
 use crate::error::PlotError;
@@ -26,6 +27,8 @@ const MARGIN: u32 = 8;
 const TITLE_SIZE: u32 = 24;
 const CAPTION_SIZE: u32 = 18;
 const LEGEND_SIZE: u32 = 14;
+/// Height of one legend entry.
+const LEGEND_ROW: i32 = 18;
 const X_LABEL_AREA: u32 = 44;
 const Y_LABEL_AREA: u32 = 60;
 /// Fraction of the data span added on each side of a fitted axis.
@@ -70,7 +73,8 @@ pub fn render_svg(figure: &Figure) -> Result<String, PlotError> {
         .map(|p| {
             let bars = BAR_W.saturating_mul(to_u32(p.bars().count()));
             let caption = text_width(&p.caption(), CAPTION_SIZE) + 2 * MARGIN + 16;
-            bars.saturating_add(CELL_W.max(caption))
+            bars.saturating_add(p.legend_width())
+                .saturating_add(CELL_W.max(caption))
         })
         .chain([(text_width(&figure.title, TITLE_SIZE) + 40).div_ceil(to_u32(columns))])
         .max()
@@ -133,39 +137,6 @@ enum Marks {
 }
 
 impl Marks {
-    /// Points on and inside the marks, dense enough to tell whether a legend would hide
-    /// them: dots, every vertex and quarter point of lines and polygon edges, a 3x3 grid
-    /// over each rectangle.
-    fn samples(&self) -> Vec<(f64, f64)> {
-        let along = |a: (f64, f64), b: (f64, f64)| {
-            (0..4).map(move |k| {
-                let t = f64::from(k) / 4.0;
-                (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
-            })
-        };
-        match self {
-            Marks::Dots(dots) => dots.iter().map(|&(x, y, _)| (x, y)).collect(),
-            Marks::Lines(lines, ..) | Marks::Fill(lines, _) => lines
-                .iter()
-                .flat_map(|line| {
-                    let last = line.last().copied();
-                    line.windows(2)
-                        .flat_map(move |w| along(w[0], w[1]))
-                        .chain(last)
-                })
-                .collect(),
-            Marks::Rects(rects, _) => rects
-                .iter()
-                .flat_map(|&[a, b]| {
-                    (0..9).map(move |k| {
-                        let (i, j) = (f64::from(k % 3) / 2.0, f64::from(k / 3) / 2.0);
-                        (a.0 + i * (b.0 - a.0), a.1 + j * (b.1 - a.1))
-                    })
-                })
-                .collect(),
-        }
-    }
-
     fn coordinates(&self) -> Box<dyn Iterator<Item = (f64, f64)> + '_> {
         match self {
             Marks::Dots(dots) => Box::new(dots.iter().map(|&(x, y, _)| (x, y))),
@@ -207,6 +178,17 @@ struct PanelPlan<'a> {
 }
 
 impl PanelPlan<'_> {
+    /// Width of the legend beside the axes: the swatch, the widest label and padding (0
+    /// without a legend).
+    fn legend_width(&self) -> u32 {
+        self.layers
+            .iter()
+            .flat_map(|l| &l.legend)
+            .map(|(text, _)| text_width(text, LEGEND_SIZE) + 40)
+            .max()
+            .unwrap_or(0)
+    }
+
     fn bars(&self) -> impl Iterator<Item = &ColourBar> {
         self.layers.iter().filter_map(|l| l.bar.as_ref())
     }
@@ -676,6 +658,16 @@ fn draw_panel<DB: DrawingBackend>(
         let (left, right) = area.split_horizontally(width.saturating_sub(bars_w));
         (left, Some(right))
     };
+    // The legend goes beside the axes, never over the data.
+    let legend: Vec<&(String, Swatch)> = plan.layers.iter().flat_map(|l| &l.legend).collect();
+    let (plot_area, legend_area) = if legend.is_empty() {
+        (plot_area, None)
+    } else {
+        let plot_w = plot_area.dim_in_pixel().0;
+        let (left, right) =
+            plot_area.split_horizontally(plot_w.saturating_sub(plan.legend_width()));
+        (left, Some(right))
+    };
     let mut chart = ChartBuilder::on(&plot_area)
         .caption(plan.caption(), (FONT, CAPTION_SIZE))
         .margin(MARGIN)
@@ -702,19 +694,8 @@ fn draw_panel<DB: DrawingBackend>(
     for layer in &plan.layers {
         draw_marks(&mut chart, &layer.marks, &bounds)?;
     }
-    let legend: Vec<&(String, Swatch)> = plan.layers.iter().flat_map(|l| &l.legend).collect();
-    for (text, swatch) in &legend {
-        add_legend_entry(&mut chart, text, *swatch)?;
-    }
-    if !legend.is_empty() {
-        let place = legend_place(plan, &legend, chart.plotting_area().dim_in_pixel());
-        chart
-            .configure_series_labels()
-            .position(place)
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, LEGEND_SIZE))
-            .draw()?;
+    if let Some(legend_area) = legend_area {
+        draw_legend(&legend_area, &legend)?;
     }
     if let Some(bar_area) = bar_area {
         for (slot, bar) in bar_area.split_evenly((1, bars.len())).iter().zip(bars) {
@@ -722,64 +703,6 @@ fn draw_panel<DB: DrawingBackend>(
         }
     }
     Ok(())
-}
-
-/// Where the legend's box covers the fewest drawn marks, like matplotlib's "best": the
-/// corners first, then the middles of the sides and the centre, the earliest on a tie.
-fn legend_place(
-    plan: &PanelPlan<'_>,
-    legend: &[&(String, Swatch)],
-    (width, height): (u32, u32),
-) -> SeriesLabelPosition {
-    use SeriesLabelPosition as P;
-    // plotters' legend: swatch and padding beside the text, ~18 px per entry, 20 px margin.
-    let widest = legend
-        .iter()
-        .map(|(text, _)| text_width(text, LEGEND_SIZE))
-        .max()
-        .unwrap_or(0);
-    let box_w = f64::from(widest + 60) / f64::from(width.max(1));
-    let box_h = f64::from(to_u32(legend.len()).saturating_mul(18) + 30) / f64::from(height.max(1));
-    // (position, horizontal band, vertical band): 0 low, 1 middle, 2 high.
-    let places = [
-        (P::UpperRight, 2, 2),
-        (P::UpperLeft, 0, 2),
-        (P::LowerLeft, 0, 0),
-        (P::LowerRight, 2, 0),
-        (P::MiddleRight, 2, 1),
-        (P::MiddleLeft, 0, 1),
-        (P::LowerMiddle, 1, 0),
-        (P::UpperMiddle, 1, 2),
-        (P::MiddleMiddle, 1, 1),
-    ];
-    let inside = |t: f64, band: u8, size: f64| match band {
-        0 => t <= size,
-        1 => (t - 0.5).abs() <= size / 2.0,
-        _ => t >= 1.0 - size,
-    };
-    let bounds = clip::Bounds {
-        x: plan.x,
-        y: plan.y,
-    };
-    let mut counts = [0usize; 9];
-    for layer in &plan.layers {
-        for (x, y) in layer.marks.samples() {
-            if !bounds.contains((x, y)) {
-                continue;
-            }
-            let u = (x - plan.x.0) / (plan.x.1 - plan.x.0);
-            let v = (y - plan.y.0) / (plan.y.1 - plan.y.0);
-            for (count, &(_, h, w)) in counts.iter_mut().zip(&places) {
-                *count += usize::from(inside(u, h, box_w) && inside(v, w, box_h));
-            }
-        }
-    }
-    // `min_by_key` keeps the first of equal counts, so ties resolve in the order above.
-    let best = (0..places.len()).min_by_key(|&i| counts[i]).unwrap_or(0);
-    places
-        .into_iter()
-        .nth(best)
-        .map_or(P::UpperRight, |(place, ..)| place)
 }
 
 /// A tick label: plotters' own format for ordinary magnitudes, scientific beyond them
@@ -840,24 +763,33 @@ fn draw_marks<DB: DrawingBackend>(
     Ok(())
 }
 
-/// plotters keeps one legend entry per series: an empty series carries each entry.
-fn add_legend_entry<DB: DrawingBackend>(
-    chart: &mut Chart<'_, DB>,
-    text: &str,
-    swatch: Swatch,
+/// The legend entries one below the other, level with the top of the axes: each its swatch
+/// and its label.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    legend: &[&(String, Swatch)],
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    let entry = chart
-        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-        .label(text);
-    match swatch {
-        Swatch::Dot(c) => entry.legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled())),
-        Swatch::Line(c, w) => {
-            entry.legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(w)))
-        }
-        Swatch::Fill(c) => {
-            entry.legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], c.filled()))
-        }
-    };
+    let top = i32::try_from(MARGIN + CAPTION_SIZE + 24).unwrap_or(i32::MAX);
+    for (i, (text, swatch)) in legend.iter().enumerate() {
+        let y = top.saturating_add(
+            i32::try_from(i)
+                .unwrap_or(i32::MAX)
+                .saturating_mul(LEGEND_ROW),
+        );
+        match *swatch {
+            Swatch::Dot(c) => area.draw(&Circle::new((14, y), 4, c.filled())),
+            Swatch::Line(c, w) => {
+                area.draw(&PathElement::new([(6, y), (22, y)], c.stroke_width(w)))
+            }
+            Swatch::Fill(c) => area.draw(&Rectangle::new([(6, y - 5), (22, y + 5)], c.filled())),
+        }?;
+        area.draw_text(
+            text,
+            &TextStyle::from((FONT, LEGEND_SIZE).into_font())
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+            (28, y),
+        )?;
+    }
     Ok(())
 }
 
@@ -941,33 +873,51 @@ mod tests {
     }
 
     #[test]
-    fn the_legend_avoids_the_data() {
-        let panel = |x: Vec<f64>, y: Vec<f64>| Panel {
-            title: "p".into(),
-            x: crate::figure::Axis::fixed("x", 0.0, 1.0),
-            y: crate::figure::Axis::fixed("y", 0.0, 1.0),
-            layers: vec![Layer::Points {
-                label: "data".into(),
-                x,
-                y,
-                colour: Colour::Blue,
+    fn the_legend_is_beside_the_axes_not_on_the_data() {
+        // Points over the whole data area, the top right corner included.
+        let grid: Vec<f64> = (0..=10).map(|i| f64::from(i) / 10.0).collect();
+        let (x, y): (Vec<f64>, Vec<f64>) = grid
+            .iter()
+            .flat_map(|&a| grid.iter().map(move |&b| (a, b)))
+            .unzip();
+        let figure = Figure {
+            name: "f".into(),
+            title: String::new(),
+            columns: 1,
+            panels: vec![Panel {
+                title: "p".into(),
+                x: crate::figure::Axis::fixed("x", 0.0, 1.0),
+                y: crate::figure::Axis::fixed("y", 0.0, 1.0),
+                layers: vec![Layer::Points {
+                    label: "the data".into(),
+                    x,
+                    y,
+                    colour: Colour::Blue,
+                }],
             }],
         };
-        let place = |panel: &Panel| {
-            let plan = plan_panel("f", 0, panel).unwrap();
-            let legend: Vec<_> = plan.layers.iter().flat_map(|l| &l.legend).collect();
-            legend_place(&plan, &legend, (400, 300))
+        let svg = render_svg(&figure).unwrap();
+        let number = |tag: &str, attr: &str| -> Vec<f64> {
+            svg.split(&format!("<{tag} "))
+                .skip(1)
+                .filter_map(|e| {
+                    let rest = e.split(&format!("{attr}=\"")).nth(1)?;
+                    rest.split('"').next()?.parse().ok()
+                })
+                .collect()
         };
-        let empty = panel(vec![], vec![]);
-        assert!(matches!(place(&empty), SeriesLabelPosition::UpperRight));
-        let upper_right = panel(vec![0.95, 0.97], vec![0.95, 0.97]);
-        assert!(matches!(
-            place(&upper_right),
-            SeriesLabelPosition::UpperLeft
-        ));
-        let top_row: Vec<f64> = (0..=20).map(|i| f64::from(i) / 20.0).collect();
-        let along_top = panel(top_row.clone(), vec![0.97; top_row.len()]);
-        assert!(matches!(place(&along_top), SeriesLabelPosition::LowerLeft));
+        let rightmost_point = number("circle", "cx").into_iter().fold(0.0, f64::max);
+        let label_x: f64 = svg
+            .split("<text")
+            .skip(1)
+            .find_map(|t| {
+                let (head, body) = t.split_at(t.find('>')?);
+                let body = &body[1..body.find("</text>")?];
+                let x = head.split("x=\"").nth(1)?.split('"').next()?;
+                (body.trim() == "the data").then(|| x.parse().ok())?
+            })
+            .expect("the legend label is text with an x");
+        assert!(label_x > rightmost_point, "{label_x} <= {rightmost_point}");
     }
 
     #[test]
