@@ -200,6 +200,10 @@ struct ResolveSummary<'a> {
     dropped_episodes: &'a [u32],
     lerobot_episode_indices: String,
     splits: &'a [Split],
+    /// The output is the LeRobot dataset without the dropped episodes (else the printed
+    /// `lerobot-edit-dataset` command deletes them).
+    #[serde(skip)]
+    episodes_deleted_in_output: bool,
 }
 
 /// Runs the command.
@@ -247,6 +251,8 @@ pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
         dropped_episodes: &resolved.dropped_episodes,
         lerobot_episode_indices: lerobot_episode_indices(&resolved.dropped_episodes),
         splits: &resolved.splits,
+        episodes_deleted_in_output: output == Output::LikeInput
+            && Format::of(&args.data.file).is_ok_and(|f| f == Format::LeRobot),
     };
     let report_json = report_with(&cleaned.report_view(), &resolve_summary, &episodes)?;
 
@@ -522,6 +528,13 @@ fn print_resolve(r: &ResolveSummary<'_>) {
             r.dropped_rows,
             r.rows_kept,
             r.splits.len()
+        ),
+        Strategy::DropEpisodes if r.episodes_deleted_in_output => println!(
+            "drop-episodes: {} episodes ({} rows) dropped, {} rows kept; the output dataset \
+             holds the rest, renumbered as LeRobot's delete_episodes renumbers them",
+            r.dropped_episodes.len(),
+            r.dropped_rows,
+            r.rows_kept
         ),
         Strategy::DropEpisodes => {
             println!(

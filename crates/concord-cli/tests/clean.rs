@@ -261,7 +261,12 @@ fn a_lerobot_dataset_drops_episodes_into_a_renumbered_dataset() {
     let out = dir.path().join("cleaned");
     let (code, stdout, stderr) = clean_lerobot(&dataset, &out, "drop-episodes");
     assert_eq!(code, Some(0), "{stderr}");
-    assert!(stdout.contains("lerobot-edit-dataset"), "{stdout}");
+    // Concord deleted the episodes itself: no lerobot command to run.
+    assert!(
+        stdout.contains("renumbered as LeRobot's delete_episodes"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("lerobot-edit-dataset"), "{stdout}");
     let report: Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("cleaned.report.json")).unwrap(),
     )
