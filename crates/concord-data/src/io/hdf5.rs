@@ -516,12 +516,15 @@ impl RawFloats {
             [rows, cols] => (rows, cols),
             _ => return Err(refuse(format!("has shape {shape:?}"))),
         };
-        let whole = (rows * cols) as usize;
+        // `write_back` has read these values already, so the product is bounded.
+        let whole = usize::try_from(rows.saturating_mul(cols)).unwrap_or(usize::MAX);
         let runs = match dataset.layout().map_err(&err)? {
             Layout::Contiguous {
                 address: Some(address),
                 size: bytes,
-            } if bytes == (whole * size) as u64 => vec![(address, 0..whole)],
+            } if Some(bytes) == whole.checked_mul(size).map(|b| b as u64) => {
+                vec![(address, 0..whole)]
+            }
             Layout::Chunked { chunk_shape, .. } => {
                 if !dataset.filter_pipeline().is_empty() {
                     return Err(refuse(
@@ -534,21 +537,41 @@ impl RawFloats {
                     _ => return Err(refuse(format!("has chunks of shape {chunk_shape:?}"))),
                 };
                 let mut runs = Vec::new();
+                // A damaged file can claim any chunk shape, offset or address.
+                let malformed = || refuse("has chunks that do not tile it".into());
+                let row_bytes = chunk_cols.checked_mul(size as u64).ok_or_else(malformed)?;
                 for chunk in dataset.chunks().map_err(&err)? {
-                    if chunk.storage_size != chunk_rows * chunk_cols * size as u64 {
+                    if Some(chunk.storage_size) != chunk_rows.checked_mul(row_bytes) {
                         return Err(refuse("has chunks of an unexpected stored size".into()));
                     }
-                    let (r0, c0) = (chunk.offset[0], chunk.offset.get(1).copied().unwrap_or(0));
+                    let r0 = chunk.offset.first().copied().ok_or_else(malformed)?;
+                    let c0 = chunk.offset.get(1).copied().unwrap_or(0);
+                    if r0 >= rows || c0 >= cols {
+                        return Err(malformed());
+                    }
                     // A chunk is stored whole, edge chunks padded: row `i` of the chunk
-                    // holds the dataset's row r0 + i from column c0 on.
-                    for i in 0..chunk_rows.min(rows.saturating_sub(r0)) {
+                    // holds the dataset's row r0 + i from column c0 on. Every index is
+                    // below `whole`, which the values already read bound.
+                    let width = chunk_cols.min(cols - c0) as usize;
+                    for i in 0..chunk_rows.min(rows - r0) {
                         let first = ((r0 + i) * cols + c0) as usize;
-                        let width = chunk_cols.min(cols.saturating_sub(c0)) as usize;
-                        let at = chunk.address + i * chunk_cols * size as u64;
+                        let at = chunk
+                            .address
+                            .checked_add(i * row_bytes)
+                            .ok_or_else(malformed)?;
                         runs.push((at, first..first + width));
                     }
                 }
-                if runs.iter().map(|(_, r)| r.len()).sum::<usize>() != whole {
+                // Together the chunks must cover every value exactly once.
+                let mut covered = vec![false; whole];
+                for (_, range) in &runs {
+                    for c in &mut covered[range.clone()] {
+                        if std::mem::replace(c, true) {
+                            return Err(malformed());
+                        }
+                    }
+                }
+                if covered.contains(&false) {
                     return Err(refuse("has chunks that were never written".into()));
                 }
                 runs
