@@ -415,15 +415,24 @@ impl<'a> World<'a> {
         if cosine(mi, mj) > -self.params.opposition {
             return false;
         }
-        self.closing(i, j, mi, mj) || (self.map.is_none() && distance == 0.0)
+        // Only the components in which the two motions oppose: what both share (the
+        // forward speed of two sidesteps) moves neither towards the other.
+        self.closing(i, j, mi, mj, |c| mi[c] * mj[c] < 0.0)
+            || (self.map.is_none() && distance == 0.0)
     }
 
-    /// Whether the relative motion of rows `i` and `j` closes the gap between them in the
-    /// components where their motions oppose: what both share (the forward speed of two
-    /// sidesteps) moves neither towards the other.
-    fn closing(&self, i: usize, j: usize, mi: &[f64], mj: &[f64]) -> bool {
+    /// Whether the relative motion of rows `i` and `j` closes the gap between them, summed
+    /// over the state components `counted`.
+    fn closing(
+        &self,
+        i: usize,
+        j: usize,
+        mi: &[f64],
+        mj: &[f64],
+        counted: impl Fn(usize) -> bool,
+    ) -> bool {
         let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
-            .filter(|&c| mi[c] * mj[c] < 0.0)
+            .filter(|&c| counted(c))
             .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
             .sum();
         closing < 0.0
@@ -451,12 +460,9 @@ impl<'a> World<'a> {
         let rewritten = |r: usize| forked.contains(&r);
         // Crossing: the relative motion closes the gap (every component: the branches'
         // shared motion is about the same for both, so it adds little either way).
-        let closing: f64 = (0..self.motion_dim.min(self.states.cols()))
-            .map(|c| (mj[c] - mi[c]) * (self.states.get(j, c) - self.states.get(i, c)))
-            .sum();
         c <= self.params.fork_cosine
             && c > -self.params.opposition
-            && closing < 0.0
+            && self.closing(i, j, mi, mj, |_| true)
             && (rewritten(i)
                 || rewritten(j)
                 || (self.keeps_going(i, motion)

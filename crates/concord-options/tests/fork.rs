@@ -7,7 +7,8 @@
 use concord_data::progress::Silent;
 use concord_data::{Dataset, Matrix};
 use concord_options::{
-    OptionClassConfig, PairRule, correction_outcome, mean_step_length, option_classes,
+    JointParams, OptionClassConfig, PairRule, Resolution, correction_outcome, mean_step_length,
+    option_classes,
 };
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -112,5 +113,24 @@ fn a_fork_is_resolved() {
         );
         let outcome = correction_outcome(&data, &cleaned.data, &rule(&data)).unwrap();
         assert!(outcome.success, "seed {seed}: {outcome:?}");
+    }
+}
+
+/// The fork test is what resolves a fork: with `fork = 0` (off) the same data get no class,
+/// as before the test existed.
+#[test]
+fn without_the_fork_test_a_fork_is_left_alone() {
+    let off = OptionClassConfig {
+        resolution: Resolution::Joint(JointParams {
+            fork: 0.0,
+            ..JointParams::default()
+        }),
+        ..OptionClassConfig::default()
+    };
+    for seed in 0..2 {
+        let data = demos(30, seed, 0.8, |t| if t % 2 == 0 { 0.6 } else { -0.6 });
+        let cleaned = option_classes(&data, &off, &Silent).unwrap();
+        assert!(cleaned.report.classes.is_empty(), "seed {seed}");
+        assert!(cleaned.report.changes.is_empty(), "seed {seed}");
     }
 }
