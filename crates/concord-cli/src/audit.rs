@@ -914,6 +914,46 @@ fn print_text(audit: &Audit<'_>, dir: &Path) {
 mod tests {
     use super::*;
 
+    /// The bound the cap exists for (issue 16: every SVG under 5 MB): a figure of as many
+    /// points as it allows, in seven panels, with many-digit coordinates and 300 classes.
+    #[test]
+    fn a_figure_at_the_point_cap_is_under_five_megabytes() {
+        let panels = 7;
+        let shown = Shown::of(300_000, panels);
+        let n = 300_000usize.div_ceil(shown.stride);
+        let coordinate = |i: usize, k: u64| ((i as u64 * k) % 10_007) as f64 / 10_007.0 + 1e-9;
+        let points = || {
+            let x = (0..n).map(|i| coordinate(i, 7919)).collect();
+            let y = (0..n).map(|i| coordinate(i, 104_729)).collect();
+            (x, y)
+        };
+        let axes = || (Axis::new("state 0"), Axis::new("state 1"));
+        let figure = |clusters: bool| Figure {
+            name: "f".into(),
+            title: "t".into(),
+            columns: 3,
+            panels: (0..panels)
+                .map(|k| {
+                    if clusters {
+                        let class = (0..n).map(|i| (i % 4 != 0).then_some(i % 300)).collect();
+                        Panel::clusters(format!("a{k}"), axes(), "option class", points(), class)
+                    } else {
+                        let value = (0..n).map(|i| coordinate(i, 31)).collect();
+                        let scale = Scale {
+                            label: "v".into(),
+                            range: None,
+                        };
+                        Panel::shaded(format!("a{k}"), axes(), "", points(), value, scale)
+                    }
+                })
+                .collect(),
+        };
+        for clusters in [false, true] {
+            let svg = concord_plot::render_svg(&figure(clusters)).unwrap();
+            assert!(svg.len() < 5_000_000, "{clusters}: {} bytes", svg.len());
+        }
+    }
+
     #[test]
     fn a_large_figure_draws_every_stride_th_row_and_says_so() {
         let all = Shown::of(1_000, 7);
