@@ -200,9 +200,9 @@ struct ResolveSummary<'a> {
     dropped_episodes: &'a [u32],
     lerobot_episode_indices: String,
     splits: &'a [Split],
-    /// The output is the LeRobot dataset without the dropped episodes (else the printed
-    /// `lerobot-edit-dataset` command deletes them).
-    #[serde(skip)]
+    /// The output is the LeRobot dataset without the dropped episodes, already renumbered
+    /// (`lerobot_episode_indices` then name the input's episodes, not the output's); else
+    /// the printed `lerobot-edit-dataset` command deletes them.
     episodes_deleted_in_output: bool,
 }
 

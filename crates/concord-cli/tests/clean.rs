@@ -221,6 +221,8 @@ fn drops_remove_exactly_the_reported_rows_and_episodes() {
         r["lerobot_episode_indices"],
         format!("[{}]", listed.join(", "))
     );
+    // A CSV output keeps the kept rows only: the episodes are still to be deleted in LeRobot.
+    assert_eq!(r["episodes_deleted_in_output"], false);
     assert!(
         kept.trajectory()
             .iter()
@@ -278,6 +280,7 @@ fn a_lerobot_dataset_drops_episodes_into_a_renumbered_dataset() {
         .map(|d| d.as_u64().unwrap() as u32)
         .collect();
     assert!(!dropped.is_empty(), "the fixture's episodes conflict");
+    assert_eq!(report["resolve"]["episodes_deleted_in_output"], true);
     // The output is a dataset of the kept episodes, numbered 0, 1, ..
     let options = ReadOptions::default();
     let original = read(Path::new(&dataset), &options).unwrap();

@@ -598,7 +598,8 @@ pub(super) fn write_back(
             ),
         ));
     }
-    if data.len() != rows {
+    // Fewer rows than frames: episodes were dropped (more is an error below).
+    if data.len() < rows {
         return super::lerobot_drop::write(input, &info, output, &files, &frames, action_key, data);
     }
     let episodes = &frames.columns[EPISODE].values;

@@ -54,11 +54,12 @@ pub(super) fn write(
 ) -> Result<(), DataError> {
     can_drop_episodes(input)?;
     let kept = kept_frames(input, &frames.columns[action_key], data)?;
-    let episode_of = indices(input, EPISODE, &frames.columns[EPISODE].values)?;
-    let task_of = indices(
+    let episode_of = frame_indices(input, EPISODE, &frames.columns[EPISODE], kept.len())?;
+    let task_of = frame_indices(
         input,
         TASK,
-        &read_frames(files, &[TASK])?.columns[TASK].values,
+        &read_frames(files, &[TASK])?.columns[TASK],
+        kept.len(),
     )?;
     let plan = Renumbering {
         episodes: renumber_episodes(input, &episode_of, &kept)?,
@@ -81,7 +82,7 @@ pub(super) fn write(
     set_totals(
         &output.join("meta").join("info.json"),
         plan.episodes.len(),
-        plan.kept.iter().filter(|&&k| k).count(),
+        data.len(),
         plan.tasks.len(),
     )?;
     let features: Vec<&str> = info.features.keys().map(String::as_str).collect();
@@ -91,6 +92,26 @@ pub(super) fn write(
         super::lerobot_stats::write_json(&path, &aggregated.into())?;
     }
     Ok(())
+}
+
+/// The per-frame index column `name` (one integer per frame, `frames` of them).
+fn frame_indices(
+    input: &Path,
+    name: &str,
+    column: &Numbers,
+    frames: usize,
+) -> Result<Vec<u32>, DataError> {
+    if column.width != 1 || column.values.len() != frames {
+        return Err(format_error(
+            input,
+            format!(
+                "column '{name}' holds {} values of width {} for {frames} frames; expected one integer per frame",
+                column.values.len(),
+                column.width
+            ),
+        ));
+    }
+    indices(input, name, &column.values)
 }
 
 /// Which input frames are kept, and the new numbers of their episodes and tasks.
@@ -118,6 +139,8 @@ fn kept_frames(input: &Path, before: &Numbers, data: &Dataset) -> Result<Vec<boo
                 format!("row {r} of the dataset is not one of the input's {frames} frames"),
             )
         })?;
+        // A dataset's original rows are distinct and it has at least one, so no frame is
+        // counted twice and at least one episode is kept.
         *slot = true;
         let old = &before.values[r * k..(r + 1) * k];
         if old
