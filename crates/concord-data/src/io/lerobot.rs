@@ -640,10 +640,6 @@ pub(super) fn write_back(
     std::fs::create_dir(output).map_err(write_error(output))?;
     copy_tree(input, output, &|_| false)?;
     for part in plan.iter().filter(|p| p.changed) {
-        let relative = part
-            .file
-            .strip_prefix(input)
-            .map_err(|_| format_error(&part.file, "a data file outside the dataset's directory"))?;
         let k = after.cols();
         let values = Matrix::new(
             part.rows.len(),
@@ -652,7 +648,7 @@ pub(super) fn write_back(
         )?;
         rewrite_columns(
             &part.file,
-            &output.join(relative),
+            &in_output(input, output, &part.file)?,
             std::slice::from_ref(&(0..part.rows.len())),
             &[(action_key, values)],
         )?;
@@ -669,6 +665,18 @@ pub(super) fn write_back(
         )?;
     }
     Ok(())
+}
+
+/// Where the input's `file` goes in `output` (its directories created).
+pub(super) fn in_output(input: &Path, output: &Path, file: &Path) -> Result<PathBuf, DataError> {
+    let relative = file
+        .strip_prefix(input)
+        .map_err(|_| format_error(file, "outside the dataset's directory"))?;
+    let target = output.join(relative);
+    if let Some(parent) = target.parent() {
+        std::fs::create_dir_all(parent).map_err(write_error(parent))?;
+    }
+    Ok(target)
 }
 
 /// Copies every file and directory of `from` into the (existing, empty) `to`, but those

@@ -31,8 +31,8 @@ use serde::Deserialize;
 use serde_json::value::RawValue;
 
 use super::lerobot::{
-    EPISODE, Frames, Info, Numbers, TASK, can_drop_episodes, copy_tree, file_schema, indices,
-    parquet_files, read_frames, rewrite_columns, write_error,
+    EPISODE, Frames, Info, Numbers, TASK, can_drop_episodes, copy_tree, file_schema, in_output,
+    indices, parquet_files, read_frames, rewrite_columns, write_error,
 };
 use super::{format_error, read_error};
 use crate::{DataError, Dataset, Matrix};
@@ -390,18 +390,6 @@ fn runs(flags: &[bool]) -> Vec<Range<usize>> {
         }
     }
     runs
-}
-
-/// Where the input's `file` goes in `output` (its directories created).
-fn in_output(input: &Path, output: &Path, file: &Path) -> Result<PathBuf, DataError> {
-    let relative = file
-        .strip_prefix(input)
-        .map_err(|_| format_error(file, "outside the dataset's directory"))?;
-    let target = output.join(relative);
-    if let Some(parent) = target.parent() {
-        std::fs::create_dir_all(parent).map_err(write_error(parent))?;
-    }
-    Ok(target)
 }
 
 /// The top-level entries of a JSON object, their values as written.

@@ -204,12 +204,9 @@ fn update_episode_parquet(
                 Matrix::new(episode_ids.len(), old.width, values)?,
             ));
         }
-        let relative = file
-            .strip_prefix(input)
-            .map_err(|_| format_error(&file, "outside the dataset's directory"))?;
         rewrite_columns(
             &file,
-            &staging.join(relative),
+            &super::lerobot::in_output(input, staging, &file)?,
             std::slice::from_ref(&(0..episode_ids.len())),
             &replacements,
         )?;
