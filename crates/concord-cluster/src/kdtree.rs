@@ -130,6 +130,28 @@ impl KdTree {
         Ok(self.sorted_neighbours(found))
     }
 
+    /// Calls `visit` with every indexed point within Euclidean `radius` of `query` (distance
+    /// <= radius), in tree order: the points of [`KdTree::within`], neither collected nor
+    /// sorted, for callers whose result does not depend on the order (most of a dense
+    /// query's cost is the sort).
+    pub fn visit_within(
+        &self,
+        query: &[f64],
+        radius: f64,
+        mut visit: impl FnMut(Neighbour),
+    ) -> Result<(), ClusterError> {
+        let r2 = self.check_radius_query(query, radius)?;
+        if !self.is_empty() {
+            self.for_each_within(0, query, r2, &mut |pos| {
+                visit(Neighbour {
+                    row: self.rows[pos],
+                    distance: squared_distance(query, self.point(pos)).sqrt(),
+                })
+            });
+        }
+        Ok(())
+    }
+
     /// How many points lie within Euclidean `radius` of `query` (distance <= radius).
     pub fn count_within(&self, query: &[f64], radius: f64) -> Result<usize, ClusterError> {
         let r2 = self.check_radius_query(query, radius)?;

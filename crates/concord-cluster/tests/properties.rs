@@ -182,6 +182,14 @@ proptest! {
             .collect();
         prop_assert_eq!(&within, &expected);
         prop_assert_eq!(tree.count_within(q, radius).unwrap(), expected.len());
+        // The unsorted visit: the same neighbours at the same distances, in any order.
+        let mut visited = Vec::new();
+        tree.visit_within(q, radius, |n| visited.push((n.row, n.distance))).unwrap();
+        visited.sort_by_key(|&(row, _)| row);
+        let mut sorted: Vec<(usize, f64)> =
+            tree.within(q, radius).unwrap().iter().map(|n| (n.row, n.distance)).collect();
+        sorted.sort_by_key(|&(row, _)| row);
+        prop_assert_eq!(visited, sorted);
         let nearest = tree.nearest(q, k).unwrap();
         let distances: Vec<f64> = nearest.iter().map(|n| n.distance).collect();
         let expected: Vec<f64> = all.iter().take(k).map(|p| p.0).collect();
