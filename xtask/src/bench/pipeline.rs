@@ -13,8 +13,11 @@
 //! robomimic-like arm), 300k x 38/24 (DexMimicGen-like) and 3M x 7/7; plus one iterative pass
 //! after a new 150-frame episode joins 30k x 9/7, and `30k-whole-epochs`: 30k x 9/7 with
 //! the detector's schedule before its step caps (the "today" figure of the issue), measured
-//! in the same run. `--quick` runs 1k and 5k only. `--case NAME` (repeatable) runs only the
-//! named cases: `30k-whole-epochs`, `1k`, `30k`, `300k`, `300k-38x24`, `3M`, `iterative`.
+//! in the same run; and `30k-per-episode-scenes` (recorded, not judged): 30k x 9/7 where
+//! every episode has its own scene, so no two episodes meet in the full state (see
+//! [`Scenes`]). `--quick` runs 1k and 5k only. `--case NAME` (repeatable) runs only the named
+//! cases: `30k-whole-epochs`, `1k`, `30k`, `300k`, `300k-38x24`, `3M`, `iterative`,
+//! `30k-per-episode-scenes`.
 //!
 //! Each target of issue 16 is written beside its case with `pass: true/false`; the bars are
 //! fixed here, before measuring, and never adjusted to the result.
@@ -50,6 +53,9 @@ const PEER_DBSCAN_ROWS: usize = 300_000;
 /// Frames of every generated episode.
 const FRAMES: usize = 150;
 
+/// Within this distance of its target a demonstrator's `(q0, q1)` speed falls in proportion.
+const SETTLE: f64 = 0.15;
+
 /// One benchmark case and the bars it is judged by (issue 16's targets).
 struct Case {
     name: &'static str,
@@ -63,7 +69,13 @@ struct Case {
     /// Train the detector in whole epochs at any size (the schedule before the step caps:
     /// what `concord clean` did when issue 16 was filed), for the before/after comparison.
     whole_epochs: bool,
+    /// Where the episodes' scenes come from.
+    scenes: Scenes,
 }
+
+/// The scenes of every judged case: fixed before measuring (four layouts, 50 episodes each
+/// at 30k rows).
+const LAYOUTS: Scenes = Scenes::Layouts(4);
 
 const GIB: u64 = 1 << 30;
 
@@ -76,6 +88,7 @@ const CASES: &[Case] = &[
         max_seconds: None,
         max_peak_bytes: None,
         whole_epochs: true,
+        scenes: LAYOUTS,
     },
     Case {
         name: "1k",
@@ -85,6 +98,7 @@ const CASES: &[Case] = &[
         max_seconds: None,
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
     Case {
         name: "30k",
@@ -94,6 +108,17 @@ const CASES: &[Case] = &[
         max_seconds: Some(10.0),
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
+    },
+    Case {
+        name: "30k-per-episode-scenes",
+        rows: 30_000,
+        state_dim: 9,
+        action_dim: 7,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+        scenes: Scenes::PerEpisode,
     },
     Case {
         name: "300k",
@@ -103,6 +128,7 @@ const CASES: &[Case] = &[
         max_seconds: Some(120.0),
         max_peak_bytes: Some(4 * GIB),
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
     Case {
         name: "300k-38x24",
@@ -112,6 +138,7 @@ const CASES: &[Case] = &[
         max_seconds: Some(300.0),
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
     Case {
         name: "3M",
@@ -121,6 +148,7 @@ const CASES: &[Case] = &[
         max_seconds: Some(1800.0),
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
 ];
 
@@ -133,6 +161,7 @@ const QUICK_CASES: &[Case] = &[
         max_seconds: None,
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
     Case {
         name: "5k",
@@ -142,6 +171,7 @@ const QUICK_CASES: &[Case] = &[
         max_seconds: None,
         max_peak_bytes: None,
         whole_epochs: false,
+        scenes: LAYOUTS,
     },
 ];
 
@@ -188,11 +218,42 @@ fn run_in(options: &Options, dir: &Path) -> Result<Value, String> {
         "threads": rayon::current_num_threads(),
         "load_average_at_start": load_average(),
         "config": "OptionClassConfig::default() (what `concord clean` runs without options)",
-        "generator": "reaching demonstrations: 150-frame episodes, half pass an obstacle on the left, half on the right (seeded ChaCha8)",
+        "generator": "reaching demonstrations: 150-frame episodes, half pass an obstacle on the left, half on the right (seeded ChaCha8); scenes per case",
         "peak_rss": "VmHWM of /proc/self/status at the end of each stage, reset before each case",
         "cases": cases,
         "iterative": iterative,
     }))
+}
+
+/// Where each episode's scene (the object's position and the arm's task pose) comes from.
+#[derive(Clone, Copy, Debug)]
+enum Scenes {
+    /// A few fixed layouts, one drawn per episode, with small per-episode noise: as when
+    /// demonstrations are recorded at one workstation, episodes of a layout share their
+    /// situations, so the two sides meet in the full state.
+    Layouts(usize),
+    /// Every episode its own object position, start and goals (uniform): no two episodes
+    /// share a situation in the full normalised state, only in the `(q0, q1)` plane.
+    PerEpisode,
+}
+
+impl Scenes {
+    fn describe(self) -> String {
+        match self {
+            Scenes::Layouts(k) => format!(
+                "{k} scene layouts (object position and task pose), one per episode, per-episode noise 0.01"
+            ),
+            Scenes::PerEpisode => {
+                "a scene of its own per episode (object, start and goals uniform)".to_owned()
+            }
+        }
+    }
+}
+
+/// One scene: the object's 2-D position and the joints' goals.
+struct Scene {
+    object: [f64; 2],
+    goal: Vec<f64>,
 }
 
 /// Seeded reaching demonstrations, `FRAMES` frames per episode, at least `rows` rows (cut
@@ -204,8 +265,15 @@ fn run_in(options: &Options, dir: &Path) -> Result<Value, String> {
 /// map, plus sensor noise), so the data's intrinsic dimension stays low in a wide state, as
 /// in real datasets. Every episode goes from `q0 ~ -0.8` to `q0 ~ +0.8` around an obstacle
 /// at the origin of `(q0, q1)`: its demonstrator passes left or right (a coin per episode),
-/// the conflict the pipeline must find; the other joints settle towards per-episode goals.
-pub fn reaching(seed: u64, rows: usize, state_dim: usize, action_dim: usize) -> Dataset {
+/// the conflict the pipeline must find; the other joints settle towards the scene's goals
+/// (see [`Scenes`]).
+fn reaching(
+    seed: u64,
+    rows: usize,
+    state_dim: usize,
+    action_dim: usize,
+    scenes: Scenes,
+) -> Dataset {
     assert!(action_dim >= 2 && state_dim >= action_dim);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let context_dim = state_dim - action_dim;
@@ -214,6 +282,18 @@ pub fn reaching(seed: u64, rows: usize, state_dim: usize, action_dim: usize) -> 
     let map: Vec<[f64; 2]> = (0..context_dim)
         .map(|_| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)])
         .collect();
+    let layouts: Vec<Scene> = match scenes {
+        Scenes::Layouts(k) => (0..k)
+            .map(|_| Scene {
+                object: [rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)],
+                goal: (0..action_dim)
+                    .map(|_| rng.random_range(-0.6..0.6))
+                    .collect(),
+            })
+            .collect(),
+        Scenes::PerEpisode => Vec::new(),
+    };
+    let jitter = Normal::new(0.0, 0.01).expect("valid normal");
     let (mut states, mut actions) = (Vec::new(), Vec::new());
     let (mut trajectory, mut step) = (Vec::new(), Vec::new());
     let mut episode = 0u32;
@@ -223,16 +303,36 @@ pub fn reaching(seed: u64, rows: usize, state_dim: usize, action_dim: usize) -> 
         } else {
             -1.0
         };
-        let object = [rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)];
-        let mut q: Vec<f64> = (0..action_dim)
-            .map(|k| match k {
-                0 => -0.8 + noise.sample(&mut rng),
-                _ => rng.random_range(-0.3..0.3),
-            })
-            .collect();
-        let goal: Vec<f64> = (0..action_dim)
-            .map(|_| rng.random_range(-0.3..0.3))
-            .collect();
+        let (object, mut q, goal) = match scenes {
+            Scenes::PerEpisode => {
+                let object = [rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)];
+                let q: Vec<f64> = (0..action_dim)
+                    .map(|k| match k {
+                        0 => -0.8 + noise.sample(&mut rng),
+                        _ => rng.random_range(-0.3..0.3),
+                    })
+                    .collect();
+                let goal: Vec<f64> = (0..action_dim)
+                    .map(|_| rng.random_range(-0.3..0.3))
+                    .collect();
+                (object, q, goal)
+            }
+            Scenes::Layouts(_) => {
+                let scene = &layouts[rng.random_range(0..layouts.len())];
+                let q: Vec<f64> = (0..action_dim)
+                    .map(|k| match k {
+                        0 => -0.8 + noise.sample(&mut rng),
+                        _ => jitter.sample(&mut rng),
+                    })
+                    .collect();
+                let goal: Vec<f64> = scene
+                    .goal
+                    .iter()
+                    .map(|g| g + jitter.sample(&mut rng))
+                    .collect();
+                (scene.object, q, goal)
+            }
+        };
         for t in 0..FRAMES.min(rows - trajectory.len()) {
             states.extend_from_slice(&q);
             states.extend(
@@ -246,7 +346,9 @@ pub fn reaching(seed: u64, rows: usize, state_dim: usize, action_dim: usize) -> 
                 [0.8, goal[1]]
             };
             let d = [target[0] - q[0], target[1] - q[1]];
-            let norm = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-9);
+            // Full speed until close, then in proportion to the distance: a demonstrator
+            // settles at the goal instead of jittering across it at full speed.
+            let norm = (d[0] * d[0] + d[1] * d[1]).sqrt().max(SETTLE);
             let mut a: Vec<f64> = (0..action_dim)
                 .map(|k| match k {
                     0 | 1 => d[k] / norm,
@@ -332,7 +434,7 @@ impl Progress for TrainingTimer {
 fn run_case(case: &Case, dir: &Path) -> Result<Value, String> {
     let input = dir.join(format!("{}.csv", case.name));
     {
-        let data = reaching(16, case.rows, case.state_dim, case.action_dim);
+        let data = reaching(16, case.rows, case.state_dim, case.action_dim, case.scenes);
         concord_data::io::write(&input, &data).map_err(|e| e.to_string())?;
     }
     reset_peak_rss();
@@ -379,6 +481,7 @@ fn run_case(case: &Case, dir: &Path) -> Result<Value, String> {
     let same_work = same_work_as_peer(&data)?;
     Ok(json!({
         "case": case.name,
+        "scenes": case.scenes.describe(),
         "schedule": if case.whole_epochs { "whole epochs (before the step caps)" } else { "default" },
         "rows": data.len(),
         "state_dim": data.state_dim(),
@@ -396,9 +499,18 @@ fn run_case(case: &Case, dir: &Path) -> Result<Value, String> {
         "classes": cleaned.report.classes.len(),
         "changes": cleaned.report.changes.len(),
         "before_after": {
+            "pairs_before": outcome.dimensions.iter().map(|d| d.pairs_before).sum::<usize>(),
             "conflict_set": outcome.conflict_set,
             "remaining": outcome.remaining,
             "overcorrected": outcome.overcorrected,
+            "invented": outcome.invented,
+            "stalled": outcome.stalled,
+            "success": outcome.success,
+            "pairs_per_dimension": outcome
+                .dimensions
+                .iter()
+                .map(|d| json!({"name": d.name, "before": d.pairs_before, "remaining": d.remaining}))
+                .collect::<Vec<_>>(),
         },
         "targets": {
             "max_seconds": case.max_seconds,
@@ -461,7 +573,7 @@ fn whole_epochs() -> OptionClassConfig {
 
 /// One iterative pass after a new 150-frame episode joins `ITERATIVE_ROWS` rows.
 fn iterative_pass() -> Result<Value, String> {
-    let data = reaching(16, ITERATIVE_ROWS + FRAMES, 9, 7);
+    let data = reaching(16, ITERATIVE_ROWS + FRAMES, 9, 7, LAYOUTS);
     let mut parts = data.split_by_trajectory();
     let extra = parts.pop().ok_or("no episodes generated")?;
     let mut base = parts.remove(0);
