@@ -46,6 +46,7 @@
 
 use concord_cluster::KdTree;
 use concord_data::{Dataset, Matrix};
+use rayon::prelude::*;
 
 use crate::label::LabelReason;
 use crate::metrics::median;
@@ -94,8 +95,17 @@ pub(crate) fn resolve(
     let mut grown = 0;
     // Rows of pairs that meet head on (the others' pairs are forks).
     let mut met = vec![false; n];
+    let mut search: Option<Search> = None;
     for round in 0..params.rounds {
-        let pairs = world.conflicts(&current, &plan.forked, &mut met)?;
+        let found = world.conflicts(&current, &plan.forked, search.as_ref())?;
+        let pairs: Vec<(usize, usize)> = found.pairs.iter().map(|&(i, j, _)| (i, j)).collect();
+        for &(i, j, head_on) in &found.pairs {
+            if head_on {
+                met[i] = true;
+                met[j] = true;
+            }
+        }
+        search = Some(found);
         if round == 0 {
             for &(i, j) in &pairs {
                 partners[i] += 1;
@@ -373,39 +383,87 @@ impl<'a> World<'a> {
             .collect()
     }
 
-    /// Conflicting pairs `(i, j)`, `i < j`, under `actions`, ascending.
-    /// `forked`: rows a fork's class rewrote (their recorded futures no longer say where
-    /// they go).
+    /// The conflicting pairs under `actions`. `forked`: rows a fork's class rewrote (their
+    /// recorded futures no longer say where they go). With `previous` (the search of the
+    /// last round), only pairs touching a row whose verdicts may have changed are tested
+    /// again (see [`Search`]); the result is the same as without.
     fn conflicts(
         &self,
         actions: &Matrix,
         forked: &std::collections::BTreeSet<usize>,
-        met: &mut [bool],
-    ) -> Result<Vec<(usize, usize)>, OptionsError> {
+        previous: Option<&Search>,
+    ) -> Result<Search, OptionsError> {
+        let n = actions.rows();
         let motion = self.motions(actions);
         let moving: Vec<bool> = motion.iter().map(|m| norm(m) >= self.moving).collect();
+        let dirty = match previous {
+            None => vec![true; n],
+            Some(last) => self.dirty(&motion, forked, last),
+        };
         let traj = self.data.trajectory();
-        let mut pairs = Vec::new();
-        for i in 0..actions.rows() {
-            if !moving[i] {
-                continue;
-            }
-            for nb in self.tree.within(self.states.row(i), self.radius)? {
-                let j = nb.row;
-                if j <= i || !moving[j] || traj[i] == traj[j] {
-                    continue;
+        // Pairs `(i, j, head on)`, `i < j`, found from each dirty row, rows in parallel: a
+        // pair is tested by its first row if that is dirty, else by its second. No search
+        // writes what another reads, so the result is the same for any number of threads.
+        let per_row: Vec<Vec<(usize, usize, bool)>> = (0..n)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|d| {
+                let mut found = Vec::new();
+                if !dirty[d] || !moving[d] {
+                    return Ok(found);
                 }
-                if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
-                    met[i] = true;
-                    met[j] = true;
-                    pairs.push((i, j));
-                } else if self.fork(i, j, &motion, forked) {
-                    pairs.push((i, j));
-                }
-            }
-        }
+                self.tree
+                    .visit_within(self.states.row(d), self.radius, |nb| {
+                        let e = nb.row;
+                        if e == d || (e < d && dirty[e]) || !moving[e] || traj[d] == traj[e] {
+                            return;
+                        }
+                        let (i, j) = (d.min(e), d.max(e));
+                        if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
+                            found.push((i, j, true));
+                        } else if self.fork(i, j, &motion, forked) {
+                            found.push((i, j, false));
+                        }
+                    })?;
+                Ok(found)
+            })
+            .collect::<Result<_, OptionsError>>()?;
+        let kept = previous
+            .into_iter()
+            .flat_map(|last| &last.pairs)
+            .filter(|&&(i, j, _)| !dirty[i] && !dirty[j]);
+        let mut pairs: Vec<(usize, usize, bool)> =
+            kept.copied().chain(per_row.into_iter().flatten()).collect();
         pairs.sort_unstable();
-        Ok(pairs)
+        Ok(Search {
+            motion,
+            forked: forked.clone(),
+            pairs,
+        })
+    }
+
+    /// Rows whose pairs may be judged differently than in `last`: a pair's verdict reads
+    /// its two rows' motions (whether they move, oppose, converge, fork), whether a fork's
+    /// class rewrote them, and the motions of their next `FORK_STEPS` steps (whether each
+    /// keeps going); everything else it reads (states, trajectories, paths) is fixed.
+    fn dirty(
+        &self,
+        motion: &[Vec<f64>],
+        forked: &std::collections::BTreeSet<usize>,
+        last: &Search,
+    ) -> Vec<bool> {
+        let changed: Vec<bool> = (0..motion.len())
+            .map(|r| motion[r] != last.motion[r] || forked.contains(&r) != last.forked.contains(&r))
+            .collect();
+        (0..motion.len())
+            .map(|r| {
+                let (t, p) = self.place[r];
+                let rows = &self.trajectories[t];
+                rows[p..(p + 1 + FORK_STEPS).min(rows.len())]
+                    .iter()
+                    .any(|&s| changed[s])
+            })
+            .collect()
     }
 
     /// Whether rows `i` and `j` (at `distance`, both moving, of different trajectories)
@@ -643,15 +701,17 @@ impl<'a> World<'a> {
         let member: std::collections::HashSet<usize> =
             stretches.iter().flatten().copied().collect();
         for &r in rows {
-            for nb in self.tree.within(self.states.row(r), self.radius)? {
-                let j = nb.row;
-                if member.contains(&j) || norm(&motion.of(j)) < self.moving {
-                    continue;
-                }
-                if let Some(o) = best_option(&motion.of(j)) {
-                    voters[o].push(traj[j]);
-                }
-            }
+            // Any order: each option's voters are sorted and deduplicated below.
+            self.tree
+                .visit_within(self.states.row(r), self.radius, |nb| {
+                    let j = nb.row;
+                    if member.contains(&j) || norm(&motion.of(j)) < self.moving {
+                        return;
+                    }
+                    if let Some(o) = best_option(&motion.of(j)) {
+                        voters[o].push(traj[j]);
+                    }
+                })?;
         }
         let mut options: Vec<BehaviourOption> = Vec::with_capacity(directions.len());
         for (o, voters) in voters.iter_mut().enumerate() {
@@ -905,6 +965,14 @@ impl<'m> Motions<'m> {
     }
 }
 
+/// One round's conflict search, kept for the next: the motions and fork marks it judged,
+/// and the pairs `(i, j, head on)` it found, `i < j`, ascending.
+struct Search {
+    motion: Vec<Vec<f64>>,
+    forked: std::collections::BTreeSet<usize>,
+    pairs: Vec<(usize, usize, bool)>,
+}
+
 /// The classes of one round and the rewrites they imply.
 #[derive(Default)]
 struct Plan {
@@ -1105,6 +1173,98 @@ fn mean_of<R: AsRef<[f64]>>(rows: impl Iterator<Item = R>, width: usize) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use proptest::prelude::*;
+    use rand::rngs::ChaCha8Rng;
+    use rand::{RngExt, SeedableRng};
+
+    /// Trajectories up a unit arena that sidestep left or right on the way (forks), and a
+    /// few coming down (head on with the others).
+    fn crossing(seed: u64) -> Dataset {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (mut states, mut actions, mut traj, mut steps) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for t in 0..16u32 {
+            let down = t % 5 == 4;
+            let side = if rng.random_range(0..2) == 0 {
+                0.8
+            } else {
+                -0.8
+            };
+            let (mut x, mut y): (f64, f64) =
+                (rng.random_range(0.1..0.9), if down { 0.95 } else { 0.05 });
+            for s in 0..60u32 {
+                let ax = if (0.3..0.65).contains(&y) && !down {
+                    side
+                } else {
+                    0.0
+                };
+                let ay = if down { -1.0 } else { 1.0 };
+                let a = [
+                    ax + rng.random_range(-0.02..0.02),
+                    ay + rng.random_range(-0.02..0.02),
+                ];
+                states.push([x, y]);
+                actions.push(a);
+                traj.push(t);
+                steps.push(s);
+                x += 0.015 * a[0];
+                y += 0.015 * a[1];
+            }
+        }
+        Dataset::builder(
+            Matrix::from_rows(&states).unwrap(),
+            Matrix::from_rows(&actions).unwrap(),
+        )
+        .trajectory(traj)
+        .step(steps)
+        .build()
+        .unwrap()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// A round's search from the last one's finds exactly the pairs a full search
+        /// finds, whatever rows the round rewrote or marked as forked.
+        #[test]
+        fn an_incremental_search_finds_the_full_search_pairs(
+            seed in 0u64..1_000,
+            rewrites in 0usize..80,
+            marks in 0usize..200,
+        ) {
+            let data = crossing(seed);
+            let tree = KdTree::new(data.states()).unwrap();
+            let params = JointParams::default();
+            let world = World::new(&data, data.states(), &tree, &params).unwrap();
+            let none = std::collections::BTreeSet::new();
+            let first = world.conflicts(data.actions(), &none, None).unwrap();
+            prop_assert!(first.pairs.iter().any(|p| p.2) && first.pairs.iter().any(|p| !p.2));
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+            let mut actions = data.actions().clone();
+            let mut forked = std::collections::BTreeSet::new();
+            for _ in 0..rewrites {
+                let (r, from) = (rng.random_range(0..data.len()), rng.random_range(0..data.len()));
+                for k in 0..actions.cols() {
+                    actions.set(r, k, data.actions().get(from, k));
+                }
+            }
+            // Marks where the sidesteps begin and end: there, rows cross without parting,
+            // and a mark makes them a fork's.
+            let turning: Vec<usize> = (0..data.len())
+                .filter(|&r| {
+                    let y = data.states().get(r, 1);
+                    (0.25..0.35).contains(&y) || (0.6..0.7).contains(&y)
+                })
+                .collect();
+            for _ in 0..marks {
+                forked.insert(turning[rng.random_range(0..turning.len())]);
+            }
+            let full = world.conflicts(&actions, &forked, None).unwrap();
+            let incremental = world.conflicts(&actions, &forked, Some(&first)).unwrap();
+            prop_assert_eq!(incremental.pairs, full.pairs);
+        }
+    }
 
     #[test]
     fn cholesky_solves_a_small_system() {
