@@ -37,6 +37,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use concord_cluster::KdTree;
 use concord_data::{Dataset, Matrix, Normaliser};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::OptionsError;
@@ -212,54 +213,91 @@ pub fn opposing_pairs(
     rule.check(data)?;
     let states = crate::space::neighbour_space(data, normaliser)?;
     let tree = KdTree::new(&states)?;
-    pairs_in(data, &states, &tree, rule, k, Motion::Counted)
+    let mut pairs = pairs_in(data, &states, &tree, rule, k..k + 1)?;
+    Ok(std::mem::take(&mut pairs[k].counted))
 }
 
-/// The opposite-sign pairs of dimension `k` that move as `motion`.
+/// One action dimension's opposite-sign pairs `(i, j)`, `i < j`, ascending, by how they move
+/// ([`Motion::Level`] pairs are not kept).
+#[derive(Default)]
+struct DimensionPairs {
+    counted: Vec<(usize, usize)>,
+    diverging: Vec<(usize, usize)>,
+}
+
+/// The opposite-sign pairs of every action dimension (only `dims` filled; the others empty).
+/// Each row's neighbourhood is visited once for all of them, rows in parallel; a row's pairs
+/// are found from it alone and sorted at the end, so the result is the same for any number
+/// of threads.
 fn pairs_in(
     data: &Dataset,
     states: &Matrix,
     tree: &KdTree,
     rule: &PairRule,
-    k: usize,
-    motion: Motion,
-) -> Result<Vec<(usize, usize)>, OptionsError> {
-    let a = |i: usize| data.actions().get(i, k);
+    dims: std::ops::Range<usize>,
+) -> Result<Vec<DimensionPairs>, OptionsError> {
+    let (actions, traj) = (data.actions(), data.trajectory());
     let strong = |v: f64| v.abs() >= rule.min_magnitude;
-    let mut pairs = Vec::new();
-    for i in 0..data.len() {
-        if !strong(a(i)) {
-            continue;
-        }
-        for n in tree.within(states.row(i), rule.radius)? {
-            let j = n.row;
-            if j <= i
-                || data.trajectory()[i] == data.trajectory()[j]
-                || !strong(a(j))
-                || a(i) * a(j) >= 0.0
-            {
-                continue;
+    let per_row: Vec<Vec<(usize, Motion, usize, usize)>> = (0..data.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|i| {
+            let mut found = Vec::new();
+            if !dims.clone().any(|k| strong(actions.get(i, k))) {
+                return Ok(found);
             }
-            let moves = match rule.velocity[k] {
-                None => Motion::Counted,
-                Some(c) => {
-                    let towards = states.get(j, c) - states.get(i, c);
-                    if towards * a(i) > 0.0 && -towards * a(j) > 0.0 {
-                        Motion::Counted
-                    } else if towards * a(i) < 0.0 && -towards * a(j) < 0.0 {
-                        Motion::Diverging
-                    } else {
-                        Motion::Level
+            tree.visit_within(states.row(i), rule.radius, |n| {
+                let j = n.row;
+                if j <= i || traj[i] == traj[j] {
+                    return;
+                }
+                for k in dims.clone() {
+                    let (ai, aj) = (actions.get(i, k), actions.get(j, k));
+                    if strong(ai) && strong(aj) && ai * aj < 0.0 {
+                        found.push((k, motion(states, rule, k, (i, ai), (j, aj)), i, j));
                     }
                 }
-            };
-            if moves == motion {
-                pairs.push((i, j));
+            })?;
+            Ok(found)
+        })
+        .collect::<Result<_, OptionsError>>()?;
+    let mut out: Vec<DimensionPairs> = (0..data.action_dim()).map(|_| Default::default()).collect();
+    for (k, moves, i, j) in per_row.into_iter().flatten() {
+        match moves {
+            Motion::Counted => out[k].counted.push((i, j)),
+            Motion::Diverging => out[k].diverging.push((i, j)),
+            Motion::Level => {}
+        }
+    }
+    for pairs in &mut out {
+        pairs.counted.sort_unstable();
+        pairs.diverging.sort_unstable();
+    }
+    Ok(out)
+}
+
+/// How the opposite-sign pair of rows `i`, `j` (with actions `ai`, `aj` in dimension `k`)
+/// moves under `rule`.
+fn motion(
+    states: &Matrix,
+    rule: &PairRule,
+    k: usize,
+    (i, ai): (usize, f64),
+    (j, aj): (usize, f64),
+) -> Motion {
+    match rule.velocity[k] {
+        None => Motion::Counted,
+        Some(c) => {
+            let towards = states.get(j, c) - states.get(i, c);
+            if towards * ai > 0.0 && -towards * aj > 0.0 {
+                Motion::Counted
+            } else if towards * ai < 0.0 && -towards * aj < 0.0 {
+                Motion::Diverging
+            } else {
+                Motion::Level
             }
         }
     }
-    pairs.sort_unstable();
-    Ok(pairs)
 }
 
 /// Compares a correction with its original: the conflict set, the pairs left (counted and
@@ -281,14 +319,16 @@ pub fn correction_outcome(
         ));
     }
     let judged = Judged::new(original, rule)?;
+    let after = judged.pairs(corrected)?;
     let dimensions = judged.dimensions(
+        &judged.pairs(original)?,
         |k| {
             (0..original.len())
                 .filter(|&i| original.actions().get(i, k) != corrected.actions().get(i, k))
                 .collect()
         },
-        |k, motion| Ok(judged.pairs(corrected, k, motion)?.len()),
-    )?;
+        |k| (after[k].counted.len(), after[k].diverging.len()),
+    );
     let scales = JudgeScales::of(original, rule)?;
     let rewritten: Vec<usize> = (0..original.len())
         .filter(|&i| original.actions().row(i) != corrected.actions().row(i))
@@ -343,23 +383,22 @@ pub fn dropping_outcome(
         gone[r] = true;
     }
     let judged = Judged::new(original, rule)?;
+    let before = judged.pairs(original)?;
     let mut in_any = vec![false; original.len()];
-    for k in 0..original.action_dim() {
-        for (i, j) in judged.pairs(original, k, Motion::Counted)? {
-            in_any[i] = true;
-            in_any[j] = true;
-        }
+    for &(i, j) in before.iter().flat_map(|d| &d.counted) {
+        in_any[i] = true;
+        in_any[j] = true;
     }
     let outside = (0..original.len())
         .filter(|&r| gone[r] && !in_any[r])
         .count();
+    let kept =
+        |pairs: &[(usize, usize)]| pairs.iter().filter(|&&(i, j)| !gone[i] && !gone[j]).count();
     let mut dimensions = judged.dimensions(
+        &before,
         |_| (0..original.len()).filter(|&r| gone[r]).collect(),
-        |k, motion| {
-            let pairs = judged.pairs(original, k, motion)?;
-            Ok(pairs.iter().filter(|&&(i, j)| !gone[i] && !gone[j]).count())
-        },
-    )?;
+        |k| (kept(&before[k].counted), kept(&before[k].diverging)),
+    );
     for d in &mut dimensions {
         d.overcorrected = outside;
     }
@@ -388,42 +427,45 @@ impl<'a> Judged<'a> {
         })
     }
 
-    /// The pairs of `data` (the original's rows, maybe other actions) in dimension `k`.
-    fn pairs(
-        &self,
-        data: &Dataset,
-        k: usize,
-        motion: Motion,
-    ) -> Result<Vec<(usize, usize)>, OptionsError> {
-        pairs_in(data, &self.states, &self.tree, self.rule, k, motion)
+    /// The pairs of `data` (the original's rows, maybe other actions), per dimension.
+    fn pairs(&self, data: &Dataset) -> Result<Vec<DimensionPairs>, OptionsError> {
+        pairs_in(
+            data,
+            &self.states,
+            &self.tree,
+            self.rule,
+            0..data.action_dim(),
+        )
     }
 
-    /// Per dimension: the original's pairs and conflict set, the rows `changed(k)` and the
-    /// pairs `left(k, motion)` after the correction.
+    /// Per dimension: the original's pairs (`before`) and conflict set, the rows
+    /// `changed(k)` and the pairs `left(k)` after the correction (counted, diverging).
     fn dimensions(
         &self,
+        before: &[DimensionPairs],
         changed: impl Fn(usize) -> Vec<usize>,
-        left: impl Fn(usize, Motion) -> Result<usize, OptionsError>,
-    ) -> Result<Vec<DimensionOutcome>, OptionsError> {
+        left: impl Fn(usize) -> (usize, usize),
+    ) -> Vec<DimensionOutcome> {
         let original = self.original;
         (0..original.action_dim())
             .map(|k| {
-                let before = self.pairs(original, k, Motion::Counted)?;
+                let before = &before[k].counted;
                 let mut in_set = vec![false; original.len()];
-                for &(i, j) in &before {
+                for &(i, j) in before {
                     in_set[i] = true;
                     in_set[j] = true;
                 }
                 let changed = changed(k);
-                Ok(DimensionOutcome {
+                let (remaining, diverging_left) = left(k);
+                DimensionOutcome {
                     name: original.action_names()[k].clone(),
                     pairs_before: before.len(),
                     conflict_set: in_set.iter().filter(|&&b| b).count(),
-                    remaining: left(k, Motion::Counted)?,
-                    diverging_left: left(k, Motion::Diverging)?,
+                    remaining,
+                    diverging_left,
                     overcorrected: changed.iter().filter(|&&i| !in_set[i]).count(),
                     changed: changed.len(),
-                })
+                }
             })
             .collect()
     }
@@ -494,8 +536,8 @@ pub fn episode_conflicts(
     // Per ordered pair of episodes: pair count, the rows of each side, the dimensions.
     type Tally = (usize, BTreeSet<usize>, BTreeSet<usize>, BTreeSet<usize>);
     let mut tally: BTreeMap<(u32, u32), Tally> = BTreeMap::new();
-    for k in 0..data.action_dim() {
-        for (i, j) in judged.pairs(data, k, Motion::Counted)? {
+    for (k, pairs) in judged.pairs(data)?.into_iter().enumerate() {
+        for (i, j) in pairs.counted {
             let (ti, tj) = (data.trajectory()[i], data.trajectory()[j]);
             let (key, lo, hi) = if ti < tj {
                 ((ti, tj), i, j)
@@ -767,6 +809,49 @@ mod tests {
     }
 
     proptest! {
+        /// The pairs of one neighbourhood visit per row, rows in parallel, are exactly the
+        /// pairs a scan of every two rows finds.
+        #[test]
+        fn the_pairs_are_every_opposite_pair_within_the_radius(
+            (d, _) in moving_data(),
+            radius in 0.05f64..0.6,
+        ) {
+            let rule = PairRule { min_magnitude: 0.3, ..PairRule::new(radius, vec![Some(0), None]) };
+            let judged = Judged::new(&d, &rule).unwrap();
+            let found = judged.pairs(&d).unwrap();
+            let strong = |v: f64| v.abs() >= rule.min_magnitude;
+            let near = |i: usize, j: usize| {
+                let (a, b) = (judged.states.row(i), judged.states.row(j));
+                a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt() <= radius
+            };
+            for (k, pairs) in found.iter().enumerate() {
+                let (mut counted, mut diverging) = (Vec::new(), Vec::new());
+                for i in 0..d.len() {
+                    for j in i + 1..d.len() {
+                        let (ai, aj) = (d.actions().get(i, k), d.actions().get(j, k));
+                        if d.trajectory()[i] == d.trajectory()[j]
+                            || !strong(ai) || !strong(aj) || ai * aj >= 0.0 || !near(i, j)
+                        {
+                            continue;
+                        }
+                        match rule.velocity[k] {
+                            None => counted.push((i, j)),
+                            Some(c) => {
+                                let towards = judged.states.get(j, c) - judged.states.get(i, c);
+                                if towards * ai > 0.0 && towards * aj < 0.0 {
+                                    counted.push((i, j));
+                                } else if towards * ai < 0.0 && towards * aj > 0.0 {
+                                    diverging.push((i, j));
+                                }
+                            }
+                        }
+                    }
+                }
+                prop_assert_eq!(&pairs.counted, &counted);
+                prop_assert_eq!(&pairs.diverging, &diverging);
+            }
+        }
+
         #[test]
         fn copying_a_nearby_demonstrated_action_is_never_invented((d, rows) in moving_data()) {
             let rule = PairRule::new(0.1, vec![None, None]);
