@@ -158,6 +158,13 @@ impl KdTree {
         Ok(self.count_within_squared(query, r2, usize::MAX))
     }
 
+    /// Whether any indexed point lies within Euclidean `radius` of `query` (distance <=
+    /// radius, as [`KdTree::within`]); stops at the first one found.
+    pub fn any_within(&self, query: &[f64], radius: f64) -> Result<bool, ClusterError> {
+        let r2 = self.check_radius_query(query, radius)?;
+        Ok(self.count_within_squared(query, r2, 1) >= 1)
+    }
+
     fn check_query(&self, query: &[f64]) -> Result<(), ClusterError> {
         if query.len() != self.dim {
             return Err(ClusterError::DimensionMismatch {

@@ -190,6 +190,16 @@ proptest! {
             tree.within(q, radius).unwrap().iter().map(|n| (n.row, n.distance)).collect();
         sorted.sort_by_key(|&(row, _)| row);
         prop_assert_eq!(visited, sorted);
+        // Whether any point is that near, asked of a tree without the query's own row.
+        let own = query_row.index(states.rows());
+        let others: Vec<usize> = (0..states.rows()).filter(|&j| j != own).collect();
+        if !others.is_empty() {
+            let rest = KdTree::new(&states.select_rows(&others)).unwrap();
+            let near = others
+                .iter()
+                .any(|&j| squared_distance(q, states.row(j)) <= radius * radius);
+            prop_assert_eq!(rest.any_within(q, radius).unwrap(), near);
+        }
         let nearest = tree.nearest(q, k).unwrap();
         let distances: Vec<f64> = nearest.iter().map(|n| n.distance).collect();
         let expected: Vec<f64> = all.iter().take(k).map(|p| p.0).collect();

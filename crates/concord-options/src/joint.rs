@@ -419,9 +419,11 @@ impl<'a> World<'a> {
                             return;
                         }
                         let (i, j) = (d.min(e), d.max(e));
-                        if self.meet(i, j, &motion[i], &motion[j], nb.distance) {
+                        // One cosine for both tests: this is the search's inner loop.
+                        let c = cosine(&motion[i], &motion[j]);
+                        if self.meet_at(c, i, j, &motion[i], &motion[j], nb.distance) {
                             found.push((i, j, true));
-                        } else if self.fork(i, j, &motion, forked) {
+                        } else if self.fork(c, i, j, &motion, forked) {
                             found.push((i, j, false));
                         }
                     })?;
@@ -470,7 +472,12 @@ impl<'a> World<'a> {
     /// meet head on under motions `mi`, `mj`: they oppose and converge (their relative
     /// motion closes the gap `s_j - s_i`).
     fn meet(&self, i: usize, j: usize, mi: &[f64], mj: &[f64], distance: f64) -> bool {
-        if cosine(mi, mj) > -self.params.opposition {
+        self.meet_at(cosine(mi, mj), i, j, mi, mj, distance)
+    }
+
+    /// [`World::meet`] for motions whose cosine `c` is known.
+    fn meet_at(&self, c: f64, i: usize, j: usize, mi: &[f64], mj: &[f64], distance: f64) -> bool {
+        if c > -self.params.opposition {
             return false;
         }
         // Only the components in which the two motions oppose: what both share (the
@@ -500,9 +507,11 @@ impl<'a> World<'a> {
     /// fork: their motions differ without opposing, they cross each other, and their
     /// trajectories part — a policy that averages them goes between the two branches,
     /// where neither demonstrator went. A row that only starts a manoeuvre a step later
-    /// than its neighbour follows the neighbour's path and does not part from it.
+    /// than its neighbour follows the neighbour's path and does not part from it. `c`: the
+    /// cosine of their motions.
     fn fork(
         &self,
+        c: f64,
         i: usize,
         j: usize,
         motion: &[Vec<f64>],
@@ -512,7 +521,6 @@ impl<'a> World<'a> {
             return false;
         }
         let (mi, mj) = (&motion[i], &motion[j]);
-        let c = cosine(mi, mj);
         // A row a fork's class rewrote no longer goes where its recorded future does: it
         // follows the winner's branch, so its disagreement with a neighbour is no shared path.
         let rewritten = |r: usize| forked.contains(&r);
@@ -700,18 +708,17 @@ impl<'a> World<'a> {
         }
         let member: std::collections::HashSet<usize> =
             stretches.iter().flatten().copied().collect();
-        for &r in rows {
-            // Any order: each option's voters are sorted and deduplicated below.
-            self.tree
-                .visit_within(self.states.row(r), self.radius, |nb| {
-                    let j = nb.row;
-                    if member.contains(&j) || norm(&motion.of(j)) < self.moving {
-                        return;
-                    }
-                    if let Some(o) = best_option(&motion.of(j)) {
-                        voters[o].push(traj[j]);
-                    }
-                })?;
+        for j in self.near(rows)? {
+            if member.contains(&j) {
+                continue;
+            }
+            let m = motion.of(j);
+            if norm(&m) < self.moving {
+                continue;
+            }
+            if let Some(o) = best_option(&m) {
+                voters[o].push(traj[j]);
+            }
         }
         let mut options: Vec<BehaviourOption> = Vec::with_capacity(directions.len());
         for (o, voters) in voters.iter_mut().enumerate() {
@@ -880,6 +887,24 @@ impl World<'_> {
         }
         plan.hold(self, held, &original_motion);
         Ok(current)
+    }
+
+    /// The rows within the conflict radius of any of `rows`, ascending. Each row is asked once
+    /// whether one of `rows` is that near (a tree of `rows` alone, stopping at the first):
+    /// visiting every row's neighbourhood meets the same rows once per row near them, which
+    /// in dense data is thousands of times each.
+    fn near(&self, rows: &[usize]) -> Result<Vec<usize>, OptionsError> {
+        let own = KdTree::new(&self.states.select_rows(rows))?;
+        let found: Vec<Option<usize>> = (0..self.states.rows())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|j| {
+                Ok(own
+                    .any_within(self.states.row(j), self.radius)?
+                    .then_some(j))
+            })
+            .collect::<Result<_, OptionsError>>()?;
+        Ok(found.into_iter().flatten().collect())
     }
 
     /// The action row `q` takes to move `way`: its own original when that already does, else

@@ -213,7 +213,7 @@ pub fn opposing_pairs(
     rule.check(data)?;
     let states = crate::space::neighbour_space(data, normaliser)?;
     let tree = KdTree::new(&states)?;
-    let mut pairs = pairs_in(data, &states, &tree, rule, k..k + 1)?;
+    let mut pairs = pairs_in(data, &states, &tree, rule, k..k + 1, |_| true)?;
     Ok(std::mem::take(&mut pairs[k].counted))
 }
 
@@ -225,16 +225,18 @@ struct DimensionPairs {
     diverging: Vec<(usize, usize)>,
 }
 
-/// The opposite-sign pairs of every action dimension (only `dims` filled; the others empty).
-/// Each row's neighbourhood is visited once for all of them, rows in parallel; a row's pairs
-/// are found from it alone and sorted at the end, so the result is the same for any number
-/// of threads.
+/// The opposite-sign pairs of every action dimension (only `dims` filled; the others empty)
+/// that touch a row `from` accepts (every pair with `|_| true`). Each such row's
+/// neighbourhood is visited once for all dimensions, rows in parallel; a pair is found from
+/// its first row if `from` accepts it, else from its second, and all are sorted at the end,
+/// so the result is the same for any number of threads.
 fn pairs_in(
     data: &Dataset,
     states: &Matrix,
     tree: &KdTree,
     rule: &PairRule,
     dims: std::ops::Range<usize>,
+    from: impl Fn(usize) -> bool + Sync,
 ) -> Result<Vec<DimensionPairs>, OptionsError> {
     let (actions, traj) = (data.actions(), data.trajectory());
     let strong = |v: f64| v.abs() >= rule.min_magnitude;
@@ -243,18 +245,20 @@ fn pairs_in(
         .with_min_len(256)
         .map(|i| {
             let mut found = Vec::new();
-            if !dims.clone().any(|k| strong(actions.get(i, k))) {
+            if !from(i) || !dims.clone().any(|k| strong(actions.get(i, k))) {
                 return Ok(found);
             }
             tree.visit_within(states.row(i), rule.radius, |n| {
-                let j = n.row;
-                if j <= i || traj[i] == traj[j] {
+                let e = n.row;
+                if e == i || (e < i && from(e)) || traj[i] == traj[e] {
                     return;
                 }
+                let (lo, hi) = (i.min(e), i.max(e));
                 for k in dims.clone() {
-                    let (ai, aj) = (actions.get(i, k), actions.get(j, k));
-                    if strong(ai) && strong(aj) && ai * aj < 0.0 {
-                        found.push((k, motion(states, rule, k, (i, ai), (j, aj)), i, j));
+                    let (a_lo, a_hi) = (actions.get(lo, k), actions.get(hi, k));
+                    if strong(a_lo) && strong(a_hi) && a_lo * a_hi < 0.0 {
+                        let moves = motion(states, rule, k, (lo, a_lo), (hi, a_hi));
+                        found.push((k, moves, lo, hi));
                     }
                 }
             })?;
@@ -319,9 +323,10 @@ pub fn correction_outcome(
         ));
     }
     let judged = Judged::new(original, rule)?;
-    let after = judged.pairs(corrected)?;
+    let before = judged.pairs(original)?;
+    let after = judged.pairs_after(corrected, &before)?;
     let dimensions = judged.dimensions(
-        &judged.pairs(original)?,
+        &before,
         |k| {
             (0..original.len())
                 .filter(|&i| original.actions().get(i, k) != corrected.actions().get(i, k))
@@ -435,7 +440,38 @@ impl<'a> Judged<'a> {
             &self.tree,
             self.rule,
             0..data.action_dim(),
+            |_| true,
         )
+    }
+
+    /// The pairs of `corrected` (the original's rows, other actions in some), given the
+    /// original's pairs `before`: a pair's verdict reads only its two rows' actions (states
+    /// and trajectories are the original's), so the pairs of two unchanged rows are the
+    /// original's, and only the neighbourhoods of changed rows are searched again.
+    fn pairs_after(
+        &self,
+        corrected: &Dataset,
+        before: &[DimensionPairs],
+    ) -> Result<Vec<DimensionPairs>, OptionsError> {
+        let changed: Vec<bool> = (0..corrected.len())
+            .map(|r| corrected.actions().row(r) != self.original.actions().row(r))
+            .collect();
+        let mut after = pairs_in(
+            corrected,
+            &self.states,
+            &self.tree,
+            self.rule,
+            0..corrected.action_dim(),
+            |r| changed[r],
+        )?;
+        let unchanged = |&&(i, j): &&(usize, usize)| !changed[i] && !changed[j];
+        for (now, was) in after.iter_mut().zip(before) {
+            now.counted.extend(was.counted.iter().filter(unchanged));
+            now.diverging.extend(was.diverging.iter().filter(unchanged));
+            now.counted.sort_unstable();
+            now.diverging.sort_unstable();
+        }
+        Ok(after)
     }
 
     /// Per dimension: the original's pairs (`before`) and conflict set, the rows
@@ -849,6 +885,32 @@ mod tests {
                 }
                 prop_assert_eq!(&pairs.counted, &counted);
                 prop_assert_eq!(&pairs.diverging, &diverging);
+            }
+        }
+
+        /// The pairs after a correction, from the original's pairs and a search around the
+        /// changed rows only, are the pairs a full search of the corrected data finds.
+        #[test]
+        fn the_pairs_after_a_correction_are_those_of_a_full_search(
+            (d, rows) in moving_data(),
+            radius in 0.05f64..0.6,
+            flip in prop::bool::ANY,
+        ) {
+            let rule = PairRule { min_magnitude: 0.3, ..PairRule::new(radius, vec![Some(0), None]) };
+            let judged = Judged::new(&d, &rule).unwrap();
+            let mut a = d.actions().clone();
+            for &r in &rows {
+                // Flip a row's sign (new pairs and lost ones) or make it weak (lost only).
+                let k = r % 2;
+                a.set(r, k, if flip { -a.get(r, k) } else { 0.1 });
+            }
+            let corrected = d.with_actions(a).unwrap();
+            let before = judged.pairs(&d).unwrap();
+            let after = judged.pairs_after(&corrected, &before).unwrap();
+            let full = judged.pairs(&corrected).unwrap();
+            for (now, want) in after.iter().zip(&full) {
+                prop_assert_eq!(&now.counted, &want.counted);
+                prop_assert_eq!(&now.diverging, &want.diverging);
             }
         }
 
