@@ -125,11 +125,25 @@ pub(crate) fn resolve(
             grew |= sets.union(i, j);
         }
         // One region, one class: conflicting rows near each other belong together even
-        // where no pair links them directly.
-        for &r in &fresh {
-            for nb in tree.within(states.row(r), world.radius)? {
-                if in_class[nb.row] {
-                    sets.union(r, nb.row);
+        // where no pair links them directly. The neighbours are found in parallel, a chunk
+        // of rows at a time (bounded memory); the sets they join do not depend on the order
+        // of the unions.
+        for chunk in fresh.chunks(1024) {
+            let near: Vec<Vec<usize>> = chunk
+                .par_iter()
+                .map(|&r| {
+                    let mut rows = Vec::new();
+                    tree.visit_within(states.row(r), world.radius, |nb| {
+                        if in_class[nb.row] {
+                            rows.push(nb.row);
+                        }
+                    })?;
+                    Ok(rows)
+                })
+                .collect::<Result<_, OptionsError>>()?;
+            for (&r, near) in chunk.iter().zip(near) {
+                for j in near {
+                    sets.union(r, j);
                 }
             }
         }
