@@ -50,6 +50,15 @@ __all__ = [
 Progress = Callable[[str, int, int], Any]
 
 
+def __getattr__(name: str) -> Any:
+    # `concord.ray` (Ray Data) is imported on first use: `import concord` never needs ray.
+    if name == "ray":
+        import importlib
+
+        return importlib.import_module(".ray", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def read(
     path,
     *,

@@ -3,6 +3,8 @@
 from os import PathLike
 from typing import Any, Callable, Literal, Mapping, Sequence, TypeVar
 
+from . import ray as ray  # imported on first use of `concord.ray`; needs ray[data]
+
 __version__: str
 
 class InputError(ValueError):
@@ -110,7 +112,7 @@ class IterativeCleaner:
         discrete: Mapping[str, Sequence[float]] | None = ...,
         continuous: Mapping[str, tuple[float, float]] | None = ...,
         resolution: Literal["joint", "thesis"] = ...,
-    detector: Literal["ue", "cva", "consensus", "classifier"] = ...,
+        detector: Literal["ue", "cva", "consensus", "classifier"] = ...,
         threshold: float | None = ...,
         mf: float | None = ...,
         select: Literal["greedy", "proportional", "kde"] = ...,

@@ -21,14 +21,17 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+// Registered as `concord.InputError` (the package re-exports both): the name pickle looks a
+// class up by, so an error raised in another process (multiprocessing, a Ray worker) comes
+// back as itself.
 create_exception!(
-    _concord,
+    concord,
     InputError,
     PyValueError,
     "Bad input data or settings; the message names the column and row (as the CLI's)."
 );
 create_exception!(
-    _concord,
+    concord,
     ConcordError,
     PyRuntimeError,
     "A pipeline step failed on valid input."

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import pickle
 import subprocess
 import threading
 import time
@@ -262,6 +263,14 @@ def test_lerobot_names_get_the_files_roles_and_tasks_never_conflict(obstacle):
     assert len(report.changes) == 0
     cleaned, report = concord.clean(apart, group=False, seed=3)
     assert len(report.changes) > 0
+
+
+def test_errors_come_back_as_themselves_from_another_process():
+    # What multiprocessing and Ray do with an error raised in a worker: pickle it.
+    for error in (concord.InputError("column 'x', row 3: NaN"), concord.ConcordError("training failed")):
+        back = pickle.loads(pickle.dumps(error))
+        assert type(back) is type(error) and str(back) == str(error)
+    assert concord.InputError.__module__ == "concord"
 
 
 def test_bad_settings_raise_value_errors():
