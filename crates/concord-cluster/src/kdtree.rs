@@ -146,7 +146,7 @@ impl KdTree {
                 visit(Neighbour {
                     row: self.rows[pos],
                     distance: squared_distance(query, self.point(pos)).sqrt(),
-                })
+                });
             });
         }
         Ok(())
