@@ -100,6 +100,22 @@ class Layout:
         self.kind = kind_of(data)
         names = column_names(data, self.kind)
         numeric = [raw_column(data, self.kind, n).dtype.kind in "fiub" for n in names]
+        # A guess warns the caller of the public function that made this Layout.
+        self._decide(names, numeric, (states, actions, episode, step, group), stacklevel=4)
+
+    @classmethod
+    def of_schema(
+        cls, names, numeric, states=None, actions=None, episode=None, step=None, group=None, *, stacklevel: int
+    ) -> "Layout":
+        """The layout of columns known only by name and whether they hold numbers (a
+        schema, no data: ``concord.ray``); ``stacklevel`` as for ``warnings.warn`` here."""
+        layout = cls.__new__(cls)
+        layout.kind = None
+        layout._decide(names, numeric, (states, actions, episode, step, group), stacklevel=stacklevel + 1)
+        return layout
+
+    def _decide(self, names, numeric, asked, *, stacklevel: int):
+        states, actions, episode, step, group = asked
         roles, self.warnings = roles_of(
             names,
             numeric,
@@ -110,7 +126,7 @@ class Layout:
             group=_role(group),
         )
         for warning in self.warnings:
-            warnings.warn(warning, stacklevel=3)
+            warnings.warn(warning, stacklevel=stacklevel)
         used = lambda role: [name for name, r, _ in roles if r == role]  # noqa: E731
         self.states = used("state")
         self.actions = used("action")

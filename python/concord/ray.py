@@ -19,15 +19,13 @@ Needs Ray Data (``pip install "ray[data]"``); ``import concord`` does not.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from . import InputError, _settings
 from . import clean as _clean_table
-from ._concord import roles as roles_of
-from ._frames import _names, _role
+from ._frames import Layout
 
 try:
     import pyarrow as pa
@@ -40,45 +38,28 @@ except ImportError as err:
 __all__ = ["clean"]
 
 
-class _Roles:
+def _layout(dataset: Any, group_by: str, states, actions, episode, step) -> Layout:
     """Every column's role, decided once on the driver from the dataset's schema by the same
-    Rust code as :func:`concord.clean` (so a guess warns once, and a bad name fails before
-    any work is scheduled), then handed to every group by name."""
-
-    def __init__(self, dataset: Any, group_by: str, states, actions, episode, step):
-        if not isinstance(group_by, str) or not group_by:
-            raise InputError(f"group_by={group_by!r}: expected the name of one column")
-        schema = dataset.schema()
-        if schema is None:
-            raise InputError("the dataset has no rows and no columns")
-        names = list(schema.names)
-        if group_by not in names:
-            raise InputError(f"group_by: unknown column '{group_by}'; available: {', '.join(names)}")
-        numeric = [_numeric(t) for t in schema.types]
-        roles, guesses = roles_of(
-            names,
-            numeric,
-            states=_names(states),
-            actions=_names(actions),
-            trajectory=_role(episode),
-            step=_role(step),
-            group=group_by,
+    code as :func:`concord.clean` (so a guess warns once, and a bad name fails before any
+    work is scheduled), then handed to every group by name."""
+    if not isinstance(group_by, str) or not group_by:
+        raise InputError(f"group_by={group_by!r}: expected the name of one column")
+    schema = dataset.schema()
+    if schema is None:
+        raise InputError("the dataset has no rows and no columns")
+    names = list(schema.names)
+    if group_by not in names:
+        raise InputError(f"group_by: unknown column '{group_by}'; available: {', '.join(names)}")
+    numeric = [_numeric(t) for t in schema.types]
+    # Warnings name the line that called concord.ray.clean.
+    layout = Layout.of_schema(names, numeric, states, actions, episode, step, group_by, stacklevel=4)
+    if layout.episode is None or layout.step is None:
+        missing = "an episode" if layout.episode is None else "a step"
+        raise InputError(
+            f"concord.ray needs {missing} column to put each group's rows in order (Ray "
+            "delivers a group's rows in no particular order); name it with episode=/step="
         )
-        for guess in guesses:
-            warnings.warn(guess, stacklevel=3)
-        used = lambda role: [name for name, r, _ in roles if r == role]  # noqa: E731
-        self.states = used("state")
-        self.actions = used("action")
-        self.episode = next(iter(used("trajectory")), None)
-        self.step = next(iter(used("step")), None)
-        self.group = group_by
-        if self.episode is None or self.step is None:
-            missing = "an episode" if self.episode is None else "a step"
-            raise InputError(
-                f"concord.ray needs {missing} column to put each group's rows in order (Ray "
-                "delivers a group's rows in no particular order); name it with "
-                "episode=/step="
-            )
+    return layout
 
 
 def _numeric(arrow_type: Any) -> bool:
@@ -91,7 +72,7 @@ def _numeric(arrow_type: Any) -> bool:
     return getattr(arrow_type, "kind", "") in ("f", "i", "u", "b")
 
 
-def _in_order(batch, roles: _Roles):
+def _in_order(batch, roles: Layout):
     """The group's rows sorted by (episode, step); an error when two share both, since their
     order (and so the result) would depend on how Ray delivered them."""
     episode = batch[roles.episode].to_numpy()
@@ -113,7 +94,7 @@ def _scalar(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _clean_group(batch, *, output: str, roles: _Roles, options: dict):
+def _clean_group(batch, *, output: str, roles: Layout, options: dict):
     """One group's ``concord.clean``: its cleaned rows (``output="rows"``) or its changes."""
     import pandas as pd
 
@@ -202,7 +183,7 @@ def clean(
     if not isinstance(dataset, ray.data.Dataset):
         raise TypeError(f"dataset must be a ray.data.Dataset, not {type(dataset).__module__}.{type(dataset).__name__}")
     _settings(**settings)  # every setting checked now, not on a worker
-    roles = _Roles(dataset, group_by, states, actions, episode, step)
+    roles = _layout(dataset, group_by, states, actions, episode, step)
     options = dict(
         discrete=dict(discrete or {}), continuous=dict(continuous or {}), iterative=iterative, **settings
     )
