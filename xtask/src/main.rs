@@ -1,9 +1,9 @@
-//! `cargo xtask`: Concord's project automation (benchmarks, and later the thesis
-//! reproduction), as a Rust binary instead of scattered scripts.
+//! `cargo xtask`: Concord's project automation (benchmarks, the thesis reproduction, every
+//! test, fuzzing), as a Rust binary instead of scattered scripts.
 //!
 //! ```text
 //! cargo xtask bench [NAME...] [--out DIR] [--quick]
-//! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...]
+//! cargo xtask reproduce [--quick] [--out DIR] [--only NAME...] [--sensitivity]
 //! cargo xtask test
 //! cargo xtask fuzz [READER...] [--seconds S] [--runs N] [--seed S] [--out DIR]
 //! ```
@@ -63,6 +63,11 @@ enum Command {
         /// Only these reproductions (e.g. table4_3); default: all.
         #[arg(long, num_args = 1..)]
         only: Vec<String>,
+        /// Instead of judging the checks, run every reproduction also on data drawn with
+        /// shifted seeds and fail when a check's measured value does not depend on the data
+        /// (writes DIR/sensitivity.json).
+        #[arg(long)]
+        sensitivity: bool,
     },
     /// Every test: `cargo test --workspace`, then the Python package built with maturin
     /// into a cached virtual environment and its pytest suite.
@@ -96,7 +101,18 @@ fn main() -> ExitCode {
             cases,
             list,
         } => bench::run(&names, &out, bench::Options { quick, cases }, list),
-        Command::Reproduce { quick, out, only } => reproduce::run(&only, &out, quick),
+        Command::Reproduce {
+            quick,
+            out,
+            only,
+            sensitivity: false,
+        } => reproduce::run(&only, &out, quick),
+        Command::Reproduce {
+            quick,
+            out,
+            only,
+            sensitivity: true,
+        } => reproduce::sensitivity::run(&only, &out, quick),
         Command::Test => test::run(),
         Command::Fuzz {
             readers,

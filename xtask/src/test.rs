@@ -2,13 +2,15 @@
 //!
 //! 1. `cargo test --workspace` (which also builds the `concord` binary the Python tests
 //!    compare with, for concord-cli's integration tests);
-//! 2. a Python virtual environment with the pinned `python/requirements-*.txt` (the
+//! 2. `cargo xtask reproduce --quick --sensitivity`: every reproduction's checks, measured
+//!    again on data drawn with shifted seeds, must depend on the data;
+//! 3. a Python virtual environment with the pinned `python/requirements-*.txt` (the
 //!    `-nodeps` one installed without dependencies), cached
 //!    under `${XDG_CACHE_HOME:-$HOME/.cache}/concord/venv-<hash of those files>` so a
 //!    repeated run reuses it (created from the package index on a fresh machine; the
 //!    interpreter is `$CONCORD_PYTHON`, else `python3`);
-//! 3. the package built by maturin from `python/` and installed into it;
-//! 4. pytest over `python/tests/`, which fails when it collects no test (pytest's exit 5).
+//! 4. the package built by maturin from `python/` and installed into it;
+//! 5. pytest over `python/tests/`, which fails when it collects no test (pytest's exit 5).
 //!
 //! Every step's failure stops the run with a non-zero exit.
 
@@ -45,6 +47,15 @@ pub fn run() -> Result<(), String> {
             concord.display()
         ));
     }
+
+    // Every reproduction's checks against data drawn with other seeds: a check whose
+    // measured value no data moves is true by construction (`--quick`: about a minute).
+    step("cargo xtask reproduce --quick --sensitivity");
+    crate::reproduce::sensitivity::run(
+        &[],
+        &root.join("target").join("concord-sensitivity"),
+        true,
+    )?;
 
     let python_dir = root.join("python");
     let requirements = requirement_files(&python_dir)?;

@@ -46,7 +46,7 @@ fn split_network(options: &Options) -> SplitNetwork {
 fn parameters(options: &Options, environment: &str) -> Value {
     json!({
         "environment": environment,
-        "dataset_seed": DATASET_SEED,
+        "dataset_seed": options.data_seed(DATASET_SEED),
         "trajectories": TRAJECTORIES,
         "demonstrator": "DemonstratorConfig::default() (random side per trajectory, action noise 0.05)",
         "split_network": { "seed": NETWORK_SEED, "hidden": [32, 32], "batch_size": 256, "steps_per_stage": steps(options) },
@@ -76,8 +76,13 @@ where
     let env = env.map_err(|e| e.to_string())?;
     let demonstrator =
         demonstrator(&env, DemonstratorConfig::default()).map_err(|e| e.to_string())?;
-    let data = generate_dataset(&env, &demonstrator, TRAJECTORIES, DATASET_SEED)
-        .map_err(|e| e.to_string())?;
+    let data = generate_dataset(
+        &env,
+        &demonstrator,
+        TRAJECTORIES,
+        options.data_seed(DATASET_SEED),
+    )
+    .map_err(|e| e.to_string())?;
     let conflict = point_max_conflicts(data.states(), data.actions())?;
     let mut net = split_network(options);
     fit(&mut net, data.states(), data.actions())?;

@@ -143,9 +143,9 @@ fn judged(
     Ok((checks, recorded, data))
 }
 
-pub fn run(_options: &Options) -> Result<Reproduced, String> {
+pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = Reach3D::new(Reach3DConfig::default()).map_err(|e| e.to_string())?;
-    let data = benchmark_data(&env, Reach3D::demonstrator)?;
+    let data = benchmark_data(options, &env, Reach3D::demonstrator)?;
     let detector = Detector::CvaMax { sigma: SIGMA };
     let default = Operation::new(
         env.spec(),

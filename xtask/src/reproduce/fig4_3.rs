@@ -192,7 +192,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mut configurations = serde_json::Map::new();
     let mut selector = None;
     for configuration in Configuration::BOTH {
-        let op = obstacle_ue(options.quick, configuration)?;
+        let op = obstacle_ue(options, configuration)?;
         selector = Some(format!("{:?}", op.run.config.selector));
         let (c, r, data, p) = judged(&op, configuration)?;
         checks.extend(c);

@@ -81,7 +81,7 @@ fn policy_panel(title: &str, policy: &BcPolicy, data: &Dataset) -> Result<Panel,
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = TwoGoal1D::new(TwoGoal1DConfig::default()).map_err(|e| e.to_string())?;
-    let data = benchmark_data(&env, TwoGoal1D::demonstrator)?;
+    let data = benchmark_data(options, &env, TwoGoal1D::demonstrator)?;
     let default = Operation::new(env.spec(), data, oc_figures::split_config(options.quick))?;
     let thesis = default.with_config(
         env.spec(),

@@ -153,8 +153,8 @@ pub(super) fn both_judged(
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let thesis = obstacle_ue(options.quick, Configuration::Thesis)?;
-    let default = obstacle_ue(options.quick, Configuration::Default)?;
+    let thesis = obstacle_ue(options, Configuration::Thesis)?;
+    let default = obstacle_ue(options, Configuration::Default)?;
     let judged = both_judged([&thesis, &default], K, "uncertainty", true)?;
     Ok(Reproduced {
         parameters: json!({

@@ -46,8 +46,8 @@ fn judged(op: &Operation, configuration: Configuration) -> (Vec<Check>, serde_js
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let thesis = obstacle_ue(options.quick, Configuration::Thesis)?;
-    let default = obstacle_ue(options.quick, Configuration::Default)?;
+    let thesis = obstacle_ue(options, Configuration::Thesis)?;
+    let default = obstacle_ue(options, Configuration::Default)?;
     let mut checks = Vec::new();
     let mut configurations = serde_json::Map::new();
     for (op, configuration) in [&thesis, &default].into_iter().zip(Configuration::BOTH) {

@@ -142,7 +142,7 @@ fn iterated(
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = obstacle()?;
-    let data = benchmark_data(&env, Obstacle2D::demonstrator)?;
+    let data = benchmark_data(options, &env, Obstacle2D::demonstrator)?;
     let mut panels = vec![action_panel(
         "(a) all demonstrations, before correction",
         &data,

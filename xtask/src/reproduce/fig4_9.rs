@@ -147,7 +147,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mut recorded = Vec::new();
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
-        let ue = obstacle_ue(options.quick, configuration)?;
+        let ue = obstacle_ue(options, configuration)?;
         let config = oc_figures::configured(configuration, Detector::CvaMax { sigma: SIGMA });
         let op = ue.with_config(concord_envs::Env::spec(&env), config)?;
         if configuration == Configuration::Thesis {

@@ -11,40 +11,55 @@
 //! pass their obstacle on the left, half on the right, so each obstacle makes its own
 //! conflict region, the centre one the largest.
 //!
+//! The weaker regions are weaker in kind, as the thesis describes them (§4.4: a region of
+//! `+1` against `-1` is found, one of smaller actions may be ignored): their demonstrators
+//! move at [`WEAK_SPEED`] of the centre's (the same paths in smaller steps), so their
+//! conflicting lateral actions are about `±0.6` against the centre's `±1` and their
+//! aleatoric variance about a third of the centre's. (Until 22 Dec 2026 every world moved at
+//! full speed; one pass of the thesis' threshold then cleared all three regions, and
+//! Appendix B's failure did not occur.)
+//!
 //! Panels: (a) the demonstrations; (b) the uncertainty of pass 1; (c) the data after pass 1;
 //! (d) the uncertainty of pass 2 (on (c)); (e) the data after pass 2.
 
 use concord_data::Dataset;
 use concord_data::progress::Silent;
 use concord_envs::{
-    DemonstratorConfig, Env, Obstacle2D, Obstacle2DConfig, Side, record_demonstrations,
-    trajectories_to_dataset,
+    Demonstrator, DemonstratorConfig, Env, EnvSpec, Expert, Obstacle2D, Obstacle2DConfig,
+    ObstacleExpert, Side, record_demonstrations, trajectories_to_dataset,
 };
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, OnceLock};
 
 use concord_options::{Cleaned, OptionClassConfig, PairRule, option_classes};
 use concord_plot::{Figure, Layer};
 use serde_json::{Value, json};
 
 use super::oc_figures::{
-    self, action_panel, cached, changed_layer, changed_rows, conflict_rows, normalised_scores,
-    round, score_scale, state_panel,
+    self, Cache, action_panel, cached, changed_layer, changed_rows, conflict_rows,
+    normalised_scores, round, score_scale, state_panel,
 };
 use super::{Check, Configuration, ConfigurationPart, Options, Recorded, Reproduced};
 
 /// The lateral action.
 pub(super) const K: usize = 0;
 
-/// One world of the multi-modal dataset: `per_side` demonstrations pass its obstacle on the
-/// left, as many on the right (so every region is sure to hold crossing, conflicting pairs).
-struct Mode {
-    name: &'static str,
-    centre: [f64; 2],
-    half_width: f64,
-    start_x: [f64; 2],
-    per_side: usize,
+/// One world of a multi-modal dataset: `sides[0]` demonstrations pass its obstacle on the
+/// left, `sides[1]` on the right (B.1: as many on each, so every region is sure to hold
+/// crossing, conflicting pairs).
+pub(super) struct Mode {
+    pub name: &'static str,
+    pub centre: [f64; 2],
+    pub half_width: f64,
+    pub start_x: [f64; 2],
+    pub sides: [usize; 2],
+    /// Its demonstrators' speed, a fraction of the expert's.
+    pub speed: f64,
 }
+
+/// The weaker worlds' demonstrators' speed (fixed before measuring: below the judge's
+/// magnitude bar of 0.5 their pairs would not count; at 0.6 their lateral actions' variance
+/// is 0.36 of the centre's, under the thesis' threshold of 0.5 on the normalised scores).
+const WEAK_SPEED: f64 = 0.6;
 
 const MODES: [Mode; 3] = [
     Mode {
@@ -52,21 +67,24 @@ const MODES: [Mode; 3] = [
         centre: [0.5, 0.5],
         half_width: 0.1,
         start_x: [0.4, 0.6],
-        per_side: 6,
+        sides: [6, 6],
+        speed: 1.0,
     },
     Mode {
         name: "left",
         centre: [0.2, 0.4],
         half_width: 0.06,
         start_x: [0.18, 0.22],
-        per_side: 3,
+        sides: [3, 3],
+        speed: WEAK_SPEED,
     },
     Mode {
         name: "right",
         centre: [0.8, 0.7],
         half_width: 0.06,
         start_x: [0.78, 0.82],
-        per_side: 3,
+        sides: [3, 3],
+        speed: WEAK_SPEED,
     },
 ];
 
@@ -83,30 +101,66 @@ impl Mode {
     }
 }
 
-/// The multi-modal dataset, the environment whose spec it shares, and each row's mode.
+/// An expert moving at `speed` times its own: the same path in smaller steps.
+struct Paced {
+    expert: ObstacleExpert,
+    speed: f64,
+}
+
+impl Expert for Paced {
+    fn spec(&self) -> &EnvSpec {
+        self.expert.spec()
+    }
+
+    fn action(&self, state: &[f64], side: Side) -> Vec<f64> {
+        let action = self.expert.action(state, side);
+        action.into_iter().map(|a| a * self.speed).collect()
+    }
+}
+
+/// A multi-modal dataset, the environment whose spec it shares, its worlds and each row's
+/// world (mode).
 pub(super) struct MultiModal {
     pub data: Dataset,
     pub env: Obstacle2D,
+    pub modes: &'static [Mode],
     pub mode: Vec<usize>,
 }
 
-/// Builds the dataset: mode `m` records its left-going demonstrations with seed `1 + 2m`,
-/// its right-going ones with `2 + 2m`.
-pub(super) fn multimodal() -> Result<MultiModal, String> {
+impl MultiModal {
+    /// The mode names, in the order of [`pairs_per_mode`].
+    pub fn names(&self) -> Vec<&'static str> {
+        self.modes.iter().map(|m| m.name).collect()
+    }
+}
+
+/// B.1's dataset ([`MODES`]).
+pub(super) fn multimodal(options: &Options) -> Result<MultiModal, String> {
+    worlds(&MODES, options)
+}
+
+/// The dataset of `modes`: mode `m` records its left-going demonstrations with seed
+/// `1 + 2m`, its right-going ones with `2 + 2m`.
+pub(super) fn worlds(modes: &'static [Mode], options: &Options) -> Result<MultiModal, String> {
     let mut trajectories = Vec::new();
-    let mut modes = Vec::new();
+    let mut labels = Vec::new();
     let mut env = None;
-    for (m, mode) in MODES.iter().enumerate() {
+    for (m, mode) in modes.iter().enumerate() {
         let world = mode.world()?;
         for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
-            let fixed = world
-                .demonstrator(DemonstratorConfig::fixed(side))
-                .map_err(|e| e.to_string())?;
+            let config = DemonstratorConfig::fixed(side);
+            let expert = world.demonstrator(config).map_err(|e| e.to_string())?;
+            let paced = Paced {
+                expert: expert.expert().clone(),
+                speed: mode.speed,
+            };
+            let fixed = Demonstrator::new(paced, config).map_err(|e| e.to_string())?;
             let seed = 1 + 2 * m as u64 + s as u64;
-            for d in record_demonstrations(&world, &fixed, mode.per_side, seed)
-                .map_err(|e| e.to_string())?
-            {
-                modes.extend(std::iter::repeat_n(m, d.trajectory.actions().len()));
+            let recorded =
+                record_demonstrations(&world, &fixed, mode.sides[s], options.data_seed(seed))
+                    .map_err(|e| e.to_string())?;
+            for d in recorded {
+                labels.extend(std::iter::repeat_n(m, d.trajectory.actions().len()));
                 trajectories.push(d.trajectory);
             }
         }
@@ -114,17 +168,18 @@ pub(super) fn multimodal() -> Result<MultiModal, String> {
     }
     let env = env.ok_or("no modes")?;
     let data = trajectories_to_dataset(env.spec(), &trajectories).map_err(|e| e.to_string())?;
-    if data.len() != modes.len() {
+    if data.len() != labels.len() {
         return Err(format!(
             "{} rows but {} mode labels",
             data.len(),
-            modes.len()
+            labels.len()
         ));
     }
     Ok(MultiModal {
         data,
         env,
-        mode: modes,
+        modes,
+        mode: labels,
     })
 }
 
@@ -138,17 +193,12 @@ pub(super) fn pairs_per_mode(
     let normaliser = concord_data::Normaliser::fit(mm.data.states()).map_err(|e| e.to_string())?;
     let pairs =
         concord_options::opposing_pairs(data, &normaliser, rule, K).map_err(|e| e.to_string())?;
-    let mut per = vec![0; MODES.len()];
+    let mut per = vec![0; mm.modes.len()];
     // A pair across modes counts for its first row's mode.
     for (i, _) in pairs {
         per[mm.mode[i]] += 1;
     }
     Ok(per)
-}
-
-/// The mode names, in the order of [`pairs_per_mode`].
-pub(super) fn mode_names() -> Vec<&'static str> {
-    MODES.iter().map(|m| m.name).collect()
 }
 
 /// `passes` repeated passes, each on the previous output; returns the datasets after each.
@@ -165,33 +215,33 @@ pub(super) fn repeated(
     Ok(out)
 }
 
-static AUTO: OnceLock<Mutex<HashMap<bool, Arc<Vec<Cleaned>>>>> = OnceLock::new();
-static THESIS: OnceLock<Mutex<HashMap<bool, Arc<Vec<Cleaned>>>>> = OnceLock::new();
+static AUTO: Cache<Vec<Cleaned>> = OnceLock::new();
+static THESIS: Cache<Vec<Cleaned>> = OnceLock::new();
 
 /// B.1's two passes with `configuration`'s own threshold (B.2 compares its first pass with
 /// them).
 pub(super) fn own_passes(
     mm: &MultiModal,
-    quick: bool,
+    options: &Options,
     configuration: Configuration,
 ) -> Result<Arc<Vec<Cleaned>>, String> {
     let cell = match configuration {
         Configuration::Thesis => &THESIS,
         Configuration::Default => &AUTO,
     };
-    cached(cell, quick, || {
+    cached(cell, options, || {
         repeated(
             &mm.data,
-            &oc_figures::split_configured(configuration, quick),
+            &oc_figures::split_configured(configuration, options.quick),
             2,
         )
     })
 }
 
-/// The three worlds' obstacles (black) and the goal line (green), for every panel.
-pub(super) fn outline() -> Result<Vec<Layer>, String> {
+/// The worlds' obstacles (black) and the goal line (green), for every panel.
+pub(super) fn outline(modes: &[Mode]) -> Result<Vec<Layer>, String> {
     let mut layers = Vec::new();
-    for mode in &MODES {
+    for mode in modes {
         let mut drawn = oc_figures::obstacle_outline(&mode.world()?);
         if !layers.is_empty() {
             drawn.truncate(1);
@@ -206,7 +256,7 @@ pub(super) fn parameters(quick: bool, threshold: &str, passes: usize) -> Value {
         "environment": "three Obstacle2D worlds in one arena (see the module docs)",
         "modes": MODES.iter().map(|m| json!({
             "name": m.name, "obstacle_centre": m.centre, "half_width": m.half_width,
-            "start_x": m.start_x, "left_and_right_each": m.per_side,
+            "start_x": m.start_x, "left_and_right": m.sides, "speed": m.speed,
         })).collect::<Vec<_>>(),
         "seeds": "mode m: left-going demonstrations seed 1 + 2m, right-going 2 + 2m",
         "option_classes": format!("OptionClassConfig::thesis(1) and OptionClassConfig::default() (seed 1), split network, threshold {threshold}"),
@@ -218,12 +268,13 @@ pub(super) fn parameters(quick: bool, threshold: &str, passes: usize) -> Value {
 /// One configuration's two passes: checks, recorded values, data and panels (b)-(e).
 fn judged(
     mm: &MultiModal,
+    before: &[usize],
     rule: &PairRule,
     configuration: Configuration,
-    quick: bool,
+    options: &Options,
 ) -> Result<ConfigurationPart, String> {
     let c = configuration.name();
-    let passes = own_passes(mm, quick, configuration)?;
+    let passes = own_passes(mm, options, configuration)?;
     // Pass 2 runs on pass 1's output, which has the same rows: both score maps are per row
     // of `mm.data`.
     let first_scores = normalised_scores(&passes[0], K);
@@ -244,14 +295,16 @@ fn judged(
             json!({ "centre": after[0][0], "weaker": weaker_left }),
             "centre = 0 and weaker > 0",
             after[0][0] == 0 && weaker_left > 0,
-        ),
+        )
+        .uncorrected(json!({ "centre": before[0], "weaker": before[1..].iter().sum::<usize>() })),
         // Concord's claim (SPEC §7, beyond the thesis): every region in one pass.
         Configuration::Default => Check::new(
             "(c) one pass corrects every region, the weaker ones included (Concord's claim beyond the thesis): opposing pairs after pass 1, all modes",
             json!(after[0]),
             "= 0 in every mode",
             after[0].iter().all(|&p| p == 0),
-        ),
+        )
+        .uncorrected(before),
     };
     let checks = vec![
         single_pass.of(configuration).thesis("B.1 (c): the weaker regions remain after the first pass"),
@@ -261,6 +314,7 @@ fn judged(
             "= 0 in every mode",
             final_pairs == 0,
         )
+        .uncorrected(before)
         .of(configuration)
         .thesis("B.1 (e): all regions corrected after the second pass"),
         oc_figures::honest_check(
@@ -314,15 +368,15 @@ fn judged(
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let mm = multimodal()?;
+    let mm = multimodal(options)?;
     let rule = concord_envs::conflict_rule(mm.env.spec(), &mm.data).map_err(|e| e.to_string())?;
     let before = pairs_per_mode(&mm, &mm.data, &rule)?;
     // Where the first pass' uncertainty is (the thesis configuration runs the detector
     // itself): its mean over each mode's conflict rows.
-    let first = own_passes(&mm, options.quick, Configuration::Thesis)?;
+    let first = own_passes(&mm, options, Configuration::Thesis)?;
     let first_scores = normalised_scores(&first[0], K);
     let conflict = conflict_rows(&mm.data, &rule, K)?;
-    let focus: Vec<f64> = (0..MODES.len())
+    let focus: Vec<f64> = (0..mm.modes.len())
         .map(|m| {
             oc_figures::mean_over(
                 &first_scores,
@@ -331,7 +385,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         })
         .collect();
     let centre_dominant = focus[0] > focus[1] && focus[0] > focus[2];
-    let names = mode_names();
+    let names = mm.names();
     let mut checks = vec![Check::new(
         "(b) the first uncertainty is dominated by the central region: mean normalised score of each mode's conflicting rows (centre, left, right)",
         json!(focus.iter().map(|&f| round(f)).collect::<Vec<_>>()),
@@ -346,13 +400,13 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mut panels = vec![action_panel("(a) multi-modal demonstrations", &mm.data, K)];
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
-        let (c, r, d, p) = judged(&mm, &rule, configuration, options.quick)?;
+        let (c, r, d, p) = judged(&mm, &before, &rule, configuration, options)?;
         checks.extend(c);
         recorded.extend(r);
         configurations.insert(configuration.name().into(), d);
         panels.extend(p);
     }
-    oc_figures::draw_over(&mut panels, &outline()?);
+    oc_figures::draw_over(&mut panels, &outline(mm.modes)?);
     Ok(Reproduced {
         parameters: parameters(options.quick, "thesis: Fixed(0.5); default: Auto (Otsu)", 2),
         data: json!({

@@ -12,8 +12,7 @@ use concord_plot::{Figure, Panel};
 use serde_json::{Value, json};
 
 use super::fig_b1::{
-    K, MultiModal, mode_names, multimodal, outline, own_passes, pairs_per_mode, parameters,
-    repeated,
+    K, MultiModal, multimodal, outline, own_passes, pairs_per_mode, parameters, repeated,
 };
 use super::oc_figures::{self, action_panel, changed_layer, changed_rows};
 use super::{Check, Configuration, Options, Reproduced};
@@ -28,12 +27,12 @@ fn judged(
     mm: &MultiModal,
     rule: &PairRule,
     configuration: Configuration,
-    quick: bool,
+    options: &Options,
 ) -> Result<(Vec<Check>, Value, Vec<Panel>), String> {
     let c = configuration.name();
     let config = OptionClassConfig {
         threshold: Threshold::Fixed(THRESHOLD),
-        ..oc_figures::split_configured(configuration, quick)
+        ..oc_figures::split_configured(configuration, options.quick)
     };
     let passes = repeated(&mm.data, &config, PASSES)?;
     let changed: Vec<usize> = passes.iter().map(|p| p.report.changed_in(K)).collect();
@@ -42,7 +41,7 @@ fn judged(
         .map(|p| pairs_per_mode(mm, &p.data, rule))
         .collect::<Result<_, _>>()?;
     let later_max = changed[1..].iter().copied().max().unwrap_or(0);
-    let own = own_passes(mm, quick, configuration)?;
+    let own = own_passes(mm, options, configuration)?;
     let name = &mm.data.action_names()[K];
     let region = |c: &concord_options::Cleaned| oc_figures::selected_rows(&c.report, name);
     let (high, lower) = (region(&passes[0]), region(&own[0]));
@@ -96,24 +95,24 @@ fn judged(
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let mm = multimodal()?;
+    let mm = multimodal(options)?;
     let rule = concord_envs::conflict_rule(concord_envs::Env::spec(&mm.env), &mm.data)
         .map_err(|e| e.to_string())?;
     let mut checks = Vec::new();
     let mut panels = vec![action_panel("(a) multi-modal demonstrations", &mm.data, K)];
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
-        let (c, d, p) = judged(&mm, &rule, configuration, options.quick)?;
+        let (c, d, p) = judged(&mm, &rule, configuration, options)?;
         checks.extend(c);
         configurations.insert(configuration.name().into(), d);
         panels.extend(p);
     }
-    oc_figures::draw_over(&mut panels, &outline()?);
+    oc_figures::draw_over(&mut panels, &outline(mm.modes)?);
     Ok(Reproduced {
         parameters: parameters(options.quick, &format!("Fixed({THRESHOLD})"), PASSES),
         data: json!({
             "rows": mm.data.len(),
-            "modes": mode_names(),
+            "modes": mm.names(),
             "configurations": configurations,
         }),
         figure: Some(Figure {

@@ -136,11 +136,8 @@ fn schedule(quick: bool) -> HgDaggerConfig {
 /// The two checks of one environment's runs.
 fn checks(of: &[Row]) -> [Check; 2] {
     let environment = of.first().map_or("", |r| r.environment);
-    let fewest = of
-        .iter()
-        .map(|r| r.with_option_classes.successes)
-        .min()
-        .unwrap_or(0);
+    let fewest_of = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).min();
+    let fewest = fewest_of(|r| &r.with_option_classes).unwrap_or(0);
     let total = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).sum::<usize>();
     let (with, without) = (total(|r| &r.with_option_classes), total(|r| &r.without));
     [
@@ -151,7 +148,8 @@ fn checks(of: &[Row]) -> [Check; 2] {
             fewest,
             ">= 24 in every run (fewest successes)",
             fewest >= 24,
-        ),
+        )
+        .uncorrected(fewest_of(|r| &r.without)),
         Check::new(
             format!("{environment}: the no-OC twin does measurably worse"),
             json!({ "with_successes": with, "without_successes": without }),
@@ -162,7 +160,10 @@ fn checks(of: &[Row]) -> [Check; 2] {
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let seeds: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
+    let base: &[u64] = if options.quick { &SEEDS[..1] } else { &SEEDS };
+    // A run's seed draws its demonstrations (and trains its novice): the data's seed.
+    let seeds: Vec<u64> = base.iter().map(|&s| options.data_seed(s)).collect();
+    let seeds = seeds.as_slice();
     let config = schedule(options.quick);
     let discrete = ActionKind::Discrete;
     let step = OptionClassStep::for_actions(discrete);

@@ -14,6 +14,7 @@
 
 mod demo_aleatoric;
 mod fig4_11;
+mod fig4_12;
 mod fig4_3;
 mod fig4_5;
 mod fig4_6;
@@ -25,6 +26,7 @@ mod fig_b2;
 mod figkit;
 mod hgdagger;
 mod oc_figures;
+pub mod sensitivity;
 mod table4_1;
 mod table4_2;
 mod table4_3;
@@ -41,9 +43,29 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
 /// What every reproduction receives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Options {
     /// Fewer datasets, seeds and rollouts: a smoke run well under a minute.
     pub quick: bool,
+    /// Added to every seed that draws a reproduction's data (0: the reproduction itself).
+    /// The sensitivity run ([`sensitivity`]) draws other data from the same generators
+    /// with it, to see which checks' measured values depend on the data.
+    pub data_shift: u64,
+}
+
+impl Options {
+    /// The reproduction's own data: nothing shifted.
+    pub fn new(quick: bool) -> Self {
+        Self {
+            quick,
+            data_shift: 0,
+        }
+    }
+
+    /// The seed that draws the data the reproduction names by `seed`.
+    pub fn data_seed(&self, seed: u64) -> u64 {
+        seed + self.data_shift
+    }
 }
 
 /// The two Option Class configurations every Chapter 4 reproduction runs side by side.
@@ -79,6 +101,11 @@ pub struct Check {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     thesis: Option<String>,
     measured: Value,
+    /// The same measurement without the correction (of the dirty data, or of the twin run
+    /// without the step), where the claim is about what the correction changes: a value at
+    /// its bound (0 pairs left, 25 of 25) is seen to come from the data, not the code.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    uncorrected: Option<Value>,
     bar: String,
     pass: bool,
 }
@@ -104,6 +131,7 @@ impl Check {
             configuration: None,
             thesis: None,
             measured: measured.into(),
+            uncorrected: None,
             bar: bar.into(),
             pass,
         }
@@ -115,10 +143,29 @@ impl Check {
         self
     }
 
+    /// What the same measurement gives without the correction.
+    fn uncorrected(mut self, value: impl Into<Value>) -> Self {
+        self.uncorrected = Some(value.into());
+        self
+    }
+
     /// What the thesis reported for the same claim.
     fn thesis(mut self, number: impl Into<String>) -> Self {
         self.thesis = Some(number.into());
         self
+    }
+
+    /// The measurement as listed on the terminal and in the index, with the uncorrected
+    /// value beside it when there is one.
+    fn measured_text(&self) -> String {
+        match &self.uncorrected {
+            Some(u) => format!(
+                "{} (uncorrected: {})",
+                value_text(&self.measured),
+                value_text(u)
+            ),
+            None => value_text(&self.measured),
+        }
     }
 
     /// The claim with its configuration and the thesis' number, as listed on the terminal
@@ -293,6 +340,11 @@ const REPRODUCTIONS: &[Reproduction] = &[
         run: fig_b2::run,
     },
     Reproduction {
+        name: "fig4_12",
+        about: "Fig. 4.12 / Table 4.4 per set: a lone conflicting trajectory (set 4) against one conflict region (set 5)",
+        run: fig4_12::run,
+    },
+    Reproduction {
         name: "fig4_11",
         about: "Fig. 4.11: Option Classes with the CVA on Reach3D, the realistic arm stand-in",
         run: fig4_11::run,
@@ -305,7 +357,7 @@ const REPRODUCTIONS: &[Reproduction] = &[
 /// fails.
 pub fn run(only: &[String], out: &Path, quick: bool) -> Result<(), String> {
     let selected = crate::select(REPRODUCTIONS, only, |r| r.name, "reproduction")?;
-    run_selected(&selected, out, &Options { quick })
+    run_selected(&selected, out, &Options::new(quick))
 }
 
 /// [`run`] on the reproductions `selected`.
@@ -338,7 +390,7 @@ fn run_selected(selected: &[&Reproduction], out: &Path, options: &Options) -> Re
                 "{} [{verdict}] {} — measured {}, bar {}",
                 r.name,
                 c.title(),
-                value_text(&c.measured),
+                c.measured_text(),
                 c.bar
             );
             if !c.pass {
@@ -418,7 +470,7 @@ fn index_section(r: &Reproduction, result: &Reproduced, svg: Option<String>) -> 
             .iter()
             .map(|c| CheckRow {
                 claim: c.title(),
-                measured: value_text(&c.measured),
+                measured: c.measured_text(),
                 bar: c.bar.clone(),
                 pass: c.pass,
             })
@@ -502,7 +554,7 @@ mod tests {
     #[test]
     fn a_failing_check_is_reported_in_the_result_the_json_and_the_index() {
         let dir = tempfile::tempdir().unwrap();
-        let error = run_selected(&[&FAILING], dir.path(), &Options { quick: true }).unwrap_err();
+        let error = run_selected(&[&FAILING], dir.path(), &Options::new(true)).unwrap_err();
         assert!(
             error.contains("1 check(s) failed")
                 && error.contains("[thesis] a deliberately failing check: 2 + 2 = 5 (thesis: 5)"),

@@ -19,7 +19,7 @@ use concord_options::{
 use concord_plot::{Axis, Colour, Layer, Panel, Scale};
 use serde_json::{Value, json};
 
-use super::{Check, Configuration};
+use super::{Check, Configuration, Options};
 
 /// Seed of the Option Class detector and of every cloned policy in these figures.
 pub const SEED: u64 = 1;
@@ -71,22 +71,25 @@ pub fn split_configured(configuration: Configuration, quick: bool) -> OptionClas
     configured(configuration, Detector::SplitNet(training(quick)))
 }
 
-/// A value computed once per process (and per `--quick` flag): figures that show the same
-/// run (4.6, 4.7 and 4.9's comparison; Tables 4.1 and 4.2) share it, whichever runs first.
+/// The cache of one shared run: a value per [`Options`] (`--quick`, the data's seeds).
+pub type Cache<T> = OnceLock<Mutex<HashMap<Options, Arc<T>>>>;
+
+/// A value computed once per process and [`Options`]: figures that show the same run (4.6,
+/// 4.7 and 4.9's comparison; Tables 4.1 and 4.2) share it, whichever runs first.
 pub fn cached<T: Send + Sync + 'static>(
-    cell: &'static OnceLock<Mutex<HashMap<bool, Arc<T>>>>,
-    quick: bool,
+    cell: &'static Cache<T>,
+    options: &Options,
     make: impl FnOnce() -> Result<T, String>,
 ) -> Result<Arc<T>, String> {
     let mut map = cell
         .get_or_init(|| Mutex::new(HashMap::new()))
         .lock()
         .map_err(|_| "a reproduction panicked while holding the cache".to_string())?;
-    if let Some(v) = map.get(&quick) {
+    if let Some(v) = map.get(options) {
         return Ok(Arc::clone(v));
     }
     let v = Arc::new(make()?);
-    map.insert(quick, Arc::clone(&v));
+    map.insert(*options, Arc::clone(&v));
     Ok(v)
 }
 
@@ -569,8 +572,10 @@ pub fn obstacle() -> Result<concord_envs::Obstacle2D, String> {
 }
 
 /// The figures' demonstrations in `env`: benchmark set 1 (20 trajectories) of its default,
-/// random-side demonstrator, which `demonstrator` (e.g. `Obstacle2D::demonstrator`) builds.
+/// random-side demonstrator, which `demonstrator` (e.g. `Obstacle2D::demonstrator`) builds
+/// (another set when `options` shift the data).
 pub fn benchmark_data<E, X>(
+    options: &Options,
     env: &E,
     demonstrator: impl Fn(&E, DemonstratorConfig) -> Result<Demonstrator<X>, EnvError>,
 ) -> Result<Dataset, String>
@@ -579,7 +584,8 @@ where
     X: Expert + Sync,
 {
     let mixed = demonstrator(env, DemonstratorConfig::default()).map_err(|e| e.to_string())?;
-    generate_dataset(env, &mixed, BENCHMARK_TRAJECTORIES, 1).map_err(|e| e.to_string())
+    generate_dataset(env, &mixed, BENCHMARK_TRAJECTORIES, options.data_seed(1))
+        .map_err(|e| e.to_string())
 }
 
 /// The claim that no rewritten row is one a policy must not learn (the judge of
@@ -604,27 +610,30 @@ pub fn resolved_check(claim: impl Into<String>, dim: &DimensionOutcome) -> Check
     )
 }
 
-static OBSTACLE_UE: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
-static OBSTACLE_UE_THESIS: OnceLock<Mutex<HashMap<bool, Arc<Operation>>>> = OnceLock::new();
+static OBSTACLE_UE: Cache<Operation> = OnceLock::new();
+static OBSTACLE_UE_THESIS: Cache<Operation> = OnceLock::new();
 
 /// Figs. 4.6/4.7 (and 4.9's comparison): the split-network pass over benchmark set 1 with
 /// `configuration`.
-pub fn obstacle_ue(quick: bool, configuration: Configuration) -> Result<Arc<Operation>, String> {
+pub fn obstacle_ue(
+    options: &Options,
+    configuration: Configuration,
+) -> Result<Arc<Operation>, String> {
     match configuration {
-        Configuration::Default => cached(&OBSTACLE_UE, quick, || {
+        Configuration::Default => cached(&OBSTACLE_UE, options, || {
             let env = obstacle()?;
             Ok(Operation::new(
                 env.spec(),
-                benchmark_data(&env, concord_envs::Obstacle2D::demonstrator)?,
-                split_config(quick),
+                benchmark_data(options, &env, concord_envs::Obstacle2D::demonstrator)?,
+                split_config(options.quick),
             )?
             .outlined(obstacle_outline(&env)))
         }),
-        Configuration::Thesis => cached(&OBSTACLE_UE_THESIS, quick, || {
-            let default = obstacle_ue(quick, Configuration::Default)?;
+        Configuration::Thesis => cached(&OBSTACLE_UE_THESIS, options, || {
+            let default = obstacle_ue(options, Configuration::Default)?;
             default.with_config(
                 obstacle()?.spec(),
-                split_configured(Configuration::Thesis, quick),
+                split_configured(Configuration::Thesis, options.quick),
             )
         }),
     }

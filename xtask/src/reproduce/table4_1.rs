@@ -11,8 +11,7 @@
 //! part on either side of its cut: the pairs across the cut keep the maximum near 1 and a
 //! few per cent more of the mean than one label does.
 
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, OnceLock};
 
 use concord_conflict::{ConflictConfig, conflict_report};
 use concord_data::Dataset;
@@ -22,7 +21,7 @@ use concord_options::option_classes;
 use serde::Serialize;
 use serde_json::json;
 
-use super::oc_figures::{self, cached, obstacle, obstacle_ue, round};
+use super::oc_figures::{self, Cache, cached, obstacle, obstacle_ue, round};
 use super::{Check, Configuration, Options, Recorded, Reproduced};
 
 /// One dataset's row of both tables: per action dimension, dirty and clean.
@@ -67,11 +66,12 @@ pub(super) fn sets(quick: bool) -> &'static [u64] {
     }
 }
 
-static ROWS: OnceLock<Mutex<HashMap<bool, Arc<Vec<Row>>>>> = OnceLock::new();
+static ROWS: Cache<Vec<Row>> = OnceLock::new();
 
-/// Both tables' rows (computed once per process).
-pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
-    cached(&ROWS, quick, || {
+/// Both tables' rows (computed once per process and `options`).
+pub(super) fn rows(options: &Options) -> Result<Arc<Vec<Row>>, String> {
+    let quick = options.quick;
+    cached(&ROWS, options, || {
         let env = obstacle()?;
         let mixed = env
             .demonstrator(DemonstratorConfig::default())
@@ -84,10 +84,10 @@ pub(super) fn rows(quick: bool) -> Result<Arc<Vec<Row>>, String> {
         sets(quick)
             .iter()
             .map(|&set| {
-                let data = generate_dataset(&env, &mixed, BENCHMARK_TRAJECTORIES, set).map_err(|e| e.to_string())?;
+                let data = generate_dataset(&env, &mixed, BENCHMARK_TRAJECTORIES, options.data_seed(set)).map_err(|e| e.to_string())?;
                 // Set 1 with this configuration is the run of Figs. 4.6/4.7: reuse it.
                 let cleaned = if set == 1 {
-                    obstacle_ue(quick, Configuration::Default)?.run.cleaned.data.clone()
+                    obstacle_ue(options, Configuration::Default)?.run.cleaned.data.clone()
                 } else {
                     option_classes(&data, &config, &Silent).map_err(|e| e.to_string())?.data
                 };
@@ -125,10 +125,11 @@ pub(super) fn configurations(rows: &[Row], k: usize) -> serde_json::Value {
 }
 
 /// What both tables record as their parameters.
-pub(super) fn parameters(quick: bool) -> serde_json::Value {
+pub(super) fn parameters(options: &Options) -> serde_json::Value {
+    let quick = options.quick;
     json!({
         "environment": "Obstacle2D (default config)",
-        "dataset_seeds": sets(quick),
+        "dataset_seeds": sets(quick).iter().map(|&s| options.data_seed(s)).collect::<Vec<_>>(),
         "trajectories": BENCHMARK_TRAJECTORIES,
         "cva": "ConflictConfig::default(): sigma 0.1, exact, normalised to the data",
         "option_classes": {
@@ -178,7 +179,7 @@ const THESIS_CLEAN: &str =
     "dirty mean 0.0043-0.0049, clean mean 0.0023-0.0028 (about half); max 1.0 -> 0.93-0.98";
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let rows = rows(options.quick)?;
+    let rows = rows(options)?;
     let ratios = |cleaning: Cleaning| -> Vec<f64> {
         rows.iter()
             .map(|r| round(cleaning(r)[0].mean / r.dirty[0].mean))
@@ -231,7 +232,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         "a property of the generated data, not of the Option Class step (docs/reproduce.md explains the difference)",
     ));
     Ok(Reproduced {
-        parameters: parameters(options.quick),
+        parameters: parameters(options),
         data: json!({ "dimension": "a_x", "configurations": configurations(&rows, 0) }),
         figure: None,
         checks,

@@ -9,7 +9,7 @@ use super::table4_1::{CLEANINGS, Cva, configurations, every_set, parameters, row
 use super::{Options, Reproduced};
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
-    let rows = rows(options.quick)?;
+    let rows = rows(options)?;
     let mut checks = Vec::new();
     for (configuration, cleaning) in CLEANINGS {
         let change_of = |of: fn(&Cva) -> f64, relative: bool| -> Vec<f64> {
@@ -23,8 +23,11 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         };
         let change = change_of(|c| c.mean, true);
         let negligible = change.iter().filter(|&&c| c <= 0.1).count();
-        let max_change = change_of(|c| c.max, false);
-        let same_max = max_change.iter().filter(|&&c| c <= 0.05).count();
+        let same_max = change_of(|c| c.max, false)
+            .iter()
+            .filter(|&&c| c <= 0.05)
+            .count();
+        let clean_max: Vec<f64> = rows.iter().map(|r| round(cleaning(r)[1].max)).collect();
         checks.push(
             every_set(
                 "the difference between dirty and clean mean conflict in a_y is negligible: relative change",
@@ -37,17 +40,17 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         );
         checks.push(
             every_set(
-                "the maximum conflict in a_y stays as it was: absolute change",
+                "the maximum conflict in a_y stays as it was: clean maximum per set",
                 same_max,
-                ("absolute_change", &max_change),
-                "<= 0.05",
+                ("clean_max", &clean_max),
+                "|clean max - dirty max| <= 0.05",
             )
             .of(configuration)
             .thesis("0.71455 before and after"),
         );
     }
     Ok(Reproduced {
-        parameters: parameters(options.quick),
+        parameters: parameters(options),
         data: json!({ "dimension": "a_y", "configurations": configurations(&rows, 1) }),
         figure: None,
         checks,

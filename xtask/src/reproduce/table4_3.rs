@@ -150,11 +150,25 @@ where
         .collect()
 }
 
-/// Every cleaned mean reward above its dirty twin's: the count of such rows.
-fn reward_wins(rows: &[Row]) -> usize {
-    rows.iter()
+/// The claim that every cleaned agent earns a higher mean reward than its dirty twin, with
+/// the rewards it compares.
+fn reward_check(claim: String, rows: &[Row]) -> Check {
+    let n = rows.len();
+    let wins = rows
+        .iter()
         .filter(|r| r.cleaned.mean_reward > r.dirty.mean_reward)
-        .count()
+        .count();
+    let rewards = |pick: fn(&Row) -> f64| rows.iter().map(pick).collect::<Vec<_>>();
+    Check::new(
+        claim,
+        json!({
+            "higher": format!("{wins} of {n}"),
+            "cleaned": rewards(|r| r.cleaned.mean_reward),
+            "dirty": rewards(|r| r.dirty.mean_reward),
+        }),
+        format!("{n} of {n}"),
+        wins == n,
+    )
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
@@ -170,14 +184,19 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         .demonstrator(demonstrator)
         .map_err(|e| e.to_string())?;
     let sets = suite(seeds, |s| {
-        generate_dataset(&obstacle, &mixed, BENCHMARK_TRAJECTORIES, s)
+        generate_dataset(
+            &obstacle,
+            &mixed,
+            BENCHMARK_TRAJECTORIES,
+            options.data_seed(s),
+        )
     })?;
     let obstacle_rows = table("Obstacle2D", &obstacle, &sets)?;
 
     let line = TwoGoal1D::new(TwoGoal1DConfig::default()).map_err(|e| e.to_string())?;
     let either = line.demonstrator(demonstrator).map_err(|e| e.to_string())?;
     let sets = suite(seeds, |s| {
-        generate_dataset(&line, &either, BENCHMARK_TRAJECTORIES, s)
+        generate_dataset(&line, &either, BENCHMARK_TRAJECTORIES, options.data_seed(s))
     })?;
     let line_rows = table("TwoGoal1D", &line, &sets)?;
 
@@ -219,25 +238,22 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
                 ">= 24 (fewest successes of any cleaned agent)",
                 min_cleaned >= 24,
             )
+            .uncorrected(DEFAULT_ROLLOUTS - dirty_failures.iter().max().unwrap_or(&0))
             .of(configuration)
             .thesis("25 of 25 for every cleaned agent"),
-            Check::new(
+            reward_check(
                 format!(
                     "Obstacle2D, {EPOCHS} epochs: every cleaned agent earns a higher mean reward than its dirty twin"
                 ),
-                format!("{} of {n}", reward_wins(&obstacle)),
-                format!("{n} of {n}"),
-                reward_wins(&obstacle) == n,
+                &obstacle,
             )
             .of(configuration)
             .thesis("consistently larger"),
-            Check::new(
+            reward_check(
                 format!(
                     "TwoGoal1D, {EPOCHS} epochs: every cleaned agent earns a higher mean reward than its dirty twin"
                 ),
-                format!("{} of {n}", reward_wins(&line)),
-                format!("{n} of {n}"),
-                reward_wins(&line) == n,
+                &line,
             )
             .of(configuration),
         ]);

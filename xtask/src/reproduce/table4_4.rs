@@ -10,7 +10,7 @@ use concord_data::Dataset;
 use concord_data::progress::Silent;
 use concord_envs::{
     BENCHMARK_SEEDS, BENCHMARK_TRAJECTORIES, DemonstratorConfig, Env, Obstacle2D, Obstacle2DConfig,
-    benchmark_suite, conflict_rule,
+    conflict_rule, generate_dataset,
 };
 use concord_options::{
     IterativeCleaner, OptionClassConfig, Outcome, PairRule, correction_outcome, option_classes,
@@ -175,13 +175,15 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let env = Obstacle2D::new(Obstacle2DConfig::default()).map_err(|e| e.to_string())?;
     let demonstrator = DemonstratorConfig::default();
     let mixed = env.demonstrator(demonstrator).map_err(|e| e.to_string())?;
-    let suite = benchmark_suite(&env, &mixed).map_err(|e| e.to_string())?;
+    let suite: Vec<Dataset> = dataset_seeds
+        .iter()
+        .map(|&s| generate_dataset(&env, &mixed, BENCHMARK_TRAJECTORIES, options.data_seed(s)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
     let mut selected = Vec::new();
-    for (&dataset_seed, data) in BENCHMARK_SEEDS.iter().zip(&suite) {
-        if dataset_seeds.contains(&dataset_seed) {
-            let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
-            selected.push((dataset_seed, data, rule));
-        }
+    for (&dataset_seed, data) in dataset_seeds.iter().zip(&suite) {
+        let rule = conflict_rule(env.spec(), data).map_err(|e| e.to_string())?;
+        selected.push((dataset_seed, data, rule));
     }
     let n = dataset_seeds.len() * detector_seeds.len();
     let bar = required(n);
@@ -207,6 +209,17 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         ];
         for (mode, pick, thesis) in modes {
             let ok = runs.iter().filter(|r| pick(r).success).count();
+            // What each run's verdict reads, beside the count.
+            let per_run = |of: fn(&Verdict) -> usize| -> Vec<usize> {
+                runs.iter().map(|r| of(pick(r))).collect()
+            };
+            let measured = json!({
+                "resolved": format!("{ok} of {n}"),
+                "pairs_left": per_run(|v| v.remaining),
+                "changed_outside": per_run(|v| v.overcorrected),
+                "invented": per_run(|v| v.invented),
+                "stalled": per_run(|v| v.stalled),
+            });
             let claim = format!("{mode} Option Classes resolve the benchmark datasets");
             let check = match configuration {
                 Configuration::Thesis => {
@@ -214,19 +227,16 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
                     let target = thesis.iter().sum::<usize>() as f64 / 25.0;
                     Check::new(
                         format!("{claim} about as often as in the thesis"),
-                        format!("{ok} of {n}"),
+                        measured,
                         format!(
                             "success rate within {THESIS_RATE_TOLERANCE} of the thesis' {target}"
                         ),
                         (rate - target).abs() <= THESIS_RATE_TOLERANCE,
                     )
                 }
-                Configuration::Default => Check::new(
-                    claim,
-                    format!("{ok} of {n}"),
-                    format!(">= {bar} of {n}"),
-                    ok >= bar,
-                ),
+                Configuration::Default => {
+                    Check::new(claim, measured, format!(">= {bar} of {n}"), ok >= bar)
+                }
             };
             checks.push(check.of(configuration).thesis(thesis_number(thesis)));
             recorded.push(Recorded::new(

@@ -14,6 +14,7 @@ use concord_uncertainty::{
     DropoutConfig, Ensemble, EnsembleConfig, McDropout, ObservationNoise, SplitConfig,
     SplitNetwork, UncertaintyEstimator,
 };
+use rand::RngExt;
 use serde_json::{Value, json};
 
 use super::figkit::{
@@ -99,6 +100,23 @@ impl Setup {
             ..SplitConfig::default()
         })
     }
+}
+
+/// How far the sensitivity run ([`Options::data_shift`]) moves each input: a tenth of the
+/// spacing of Fig. 3.3's points.
+const JITTER: f64 = 0.01;
+
+/// The training inputs `xs` as the run draws them: as given, or (the sensitivity run) each
+/// moved by up to [`JITTER`], seeded by the shift. The figures' data are fixed points, so
+/// this is how other data are drawn from them.
+fn drawn(mut xs: Vec<f64>, options: &Options) -> Vec<f64> {
+    if options.data_shift != 0 {
+        let mut rng = concord_nn::seeded_rng(options.data_shift, xs.len() as u64);
+        for x in &mut xs {
+            *x += rng.random_range(-JITTER..=JITTER);
+        }
+    }
+    xs
 }
 
 fn x_sin_x(xs: &[f64]) -> Vec<f64> {
@@ -217,7 +235,7 @@ fn recovered_check(share: f64) -> Check {
 /// Fig. 3.3: 20 training points on `[-1, 1]`, predictions on `[-2, 2]`.
 pub fn fig3_3(options: &Options) -> Result<Reproduced, String> {
     let setup = Setup::new(options);
-    let xs = linspace(-1.0, 1.0, 20);
+    let xs = drawn(linspace(-1.0, 1.0, 20), options);
     let ys = x_sin_x(&xs);
     let grid = linspace(-2.0, 2.0, 161);
     let far: Vec<f64> = grid.iter().copied().filter(|x| x.abs() >= 1.6).collect();
@@ -269,6 +287,7 @@ pub fn fig3_4(options: &Options) -> Result<Reproduced, String> {
     let setup = Setup::new(options);
     let mut xs = linspace(-1.0, -0.25, 10);
     xs.extend(linspace(0.25, 1.0, 10));
+    let xs = drawn(xs, options);
     let ys = x_sin_x(&xs);
     let grid = linspace(-1.5, 1.5, 121);
     // Inside the gap, clear of its edges (which are training points).
@@ -316,13 +335,20 @@ pub fn fig3_4(options: &Options) -> Result<Reproduced, String> {
     })
 }
 
-/// 16 points of `x sin x` on `[-1, 0.6]`, then four more at `extra_x` labelled `extra_y`;
-/// returns the clean inputs and the whole dataset.
-fn with_extra(extra_x: [f64; 4], extra_y: [f64; 4]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let clean = linspace(-1.0, 0.6, 16);
-    let mut xs = clean.clone();
-    let mut ys = x_sin_x(&clean);
+/// 16 points of `x sin x` on `[-1, 0.6]`, then four more at `extra_x` labelled `extra_y`
+/// (every input [`drawn`]); returns the clean inputs and the whole dataset.
+fn with_extra(
+    extra_x: [f64; 4],
+    extra_y: [f64; 4],
+    options: &Options,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut xs = linspace(-1.0, 0.6, 16);
     xs.extend(extra_x);
+    let mut xs = drawn(xs, options);
+    let extra = xs.split_off(16);
+    let clean = xs.clone();
+    let mut ys = x_sin_x(&clean);
+    xs.extend(extra);
     ys.extend(extra_y);
     (clean, xs, ys)
 }
@@ -330,7 +356,7 @@ fn with_extra(extra_x: [f64; 4], extra_y: [f64; 4]) -> (Vec<f64>, Vec<f64>, Vec<
 /// Fig. 3.5: conflict values, anchored ensemble and split network on conflicting labels.
 pub fn fig3_5(options: &Options) -> Result<Reproduced, String> {
     let setup = Setup::new(options);
-    let (clean, xs, ys) = with_extra(CONFLICT_X, CONFLICT_Y);
+    let (clean, xs, ys) = with_extra(CONFLICT_X, CONFLICT_Y, options);
     let grid = linspace(-1.1, 1.0, 106);
     let conflict = point_max_conflicts(&column(&xs)?, &column(&ys)?)?.remove(0);
     let n = xs.len();
@@ -406,7 +432,7 @@ fn appendix(
     conflicting: bool,
 ) -> Result<Reproduced, String> {
     let setup = Setup::new(options);
-    let (clean, xs, ys) = with_extra(extra.0, extra.1);
+    let (clean, xs, ys) = with_extra(extra.0, extra.1, options);
     let grid = linspace(-2.5, 1.1, 145);
     let left: Vec<f64> = grid.iter().copied().filter(|&x| x <= -2.0).collect();
     let split_steps = if conflicting {
@@ -507,11 +533,28 @@ mod tests {
 
     #[test]
     fn the_extra_points_follow_the_clean_ones() {
-        let (clean, xs, ys) = with_extra(CONFLICT_X, CONFLICT_Y);
+        let (clean, xs, ys) = with_extra(CONFLICT_X, CONFLICT_Y, &Options::new(true));
         assert_eq!((clean.len(), xs.len(), ys.len()), (16, 20, 20));
         assert_eq!(&xs[16..], &CONFLICT_X);
         assert_eq!(&ys[16..], &CONFLICT_Y);
         assert!((ys[15] - 0.6 * 0.6f64.sin()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn other_data_move_every_input_by_at_most_the_jitter() {
+        let xs = linspace(-1.0, 1.0, 20);
+        assert_eq!(drawn(xs.clone(), &Options::new(true)), xs);
+        let shifted = Options {
+            data_shift: 1000,
+            ..Options::new(true)
+        };
+        let moved = drawn(xs.clone(), &shifted);
+        assert!(
+            moved
+                .iter()
+                .zip(&xs)
+                .all(|(m, x)| m != x && (m - x).abs() <= JITTER)
+        );
     }
 
     #[test]

@@ -124,8 +124,9 @@ fn segment_distance(p: [f64; 2], (a, b): ([f64; 2], [f64; 2])) -> f64 {
 
 /// Uniform points on the unit square and their targets; for the conflicting pattern each
 /// central point is followed by its +1 copy.
-fn dataset(pattern: Pattern, quick: bool) -> (Vec<[f64; 2]>, Vec<f64>) {
-    let mut rng = concord_nn::seeded_rng(SEED, pattern as u64);
+fn dataset(pattern: Pattern, options: &Options) -> (Vec<[f64; 2]>, Vec<f64>) {
+    let quick = options.quick;
+    let mut rng = concord_nn::seeded_rng(options.data_seed(SEED), pattern as u64);
     let mut states = Vec::new();
     let mut targets = Vec::new();
     for _ in 0..pattern.points(quick) {
@@ -149,7 +150,7 @@ struct Analysis {
 }
 
 fn analyse(pattern: Pattern, options: &Options) -> Result<Analysis, String> {
-    let (states, targets) = dataset(pattern, options.quick);
+    let (states, targets) = dataset(pattern, options);
     let x = matrix(2, states.iter().flatten().copied().collect())?;
     let y = matrix(1, targets.clone())?;
     let conflict = point_max_conflicts(&x, &y)?.remove(0);
@@ -418,7 +419,7 @@ mod tests {
 
     #[test]
     fn conflicting_centre_points_come_in_opposite_pairs() {
-        let (states, targets) = dataset(Pattern::Conflicting, true);
+        let (states, targets) = dataset(Pattern::Conflicting, &Options::new(true));
         let central: Vec<usize> = (0..states.len())
             .filter(|&i| Pattern::Conflicting.central(states[i]))
             .collect();
