@@ -1,8 +1,9 @@
 //! HG-DAgger with and without the Option Class step (thesis §4.3 and issue "envs"): the same
-//! teacher, seeds and schedule twice, once with [`OptionClassStep`] cleaning the aggregate
-//! before every retraining (iterative mode, label reset) and once with [`NoCorrection`], on
-//! Obstacle2D and Reach3D; each final novice evaluated in 25 rollouts. A third run with a
-//! fixed-side teacher (no conflicts at all) is the reference.
+//! teacher, seeds and schedule three times, with [`OptionClassStep`] cleaning the aggregate
+//! before every retraining (iterative mode, label reset) in the thesis configuration and in
+//! the default one, and with [`NoCorrection`], on Obstacle2D and Reach3D; each final novice
+//! evaluated in 25 rollouts. A run with a fixed-side teacher (no conflicts at all) is the
+//! reference.
 //!
 //! The teacher picks a fresh random side at every intervention, so corrections in the same
 //! states disagree; the initial demonstrations do too (random side per trajectory).
@@ -20,7 +21,8 @@ use concord_envs::{
 use serde::Serialize;
 use serde_json::json;
 
-use super::{Check, Options, Reproduced};
+use super::oc_figures;
+use super::{Check, Configuration, Options, Reproduced};
 
 /// The evaluation seed: both twins face the same 25 starts.
 const EVALUATION_SEED: u64 = 100;
@@ -41,7 +43,10 @@ struct Twin {
 struct Row {
     environment: &'static str,
     seed: u64,
-    with_option_classes: Twin,
+    /// With the thesis configuration's step.
+    thesis: Twin,
+    /// With the default step.
+    default: Twin,
     without: Twin,
     /// The same schedule with a teacher that always passes on the left, uncorrected.
     conflict_free: Twin,
@@ -75,11 +80,24 @@ where
     })
 }
 
+impl Row {
+    /// The run with `configuration`'s step.
+    fn with(&self, configuration: Configuration) -> &Twin {
+        match configuration {
+            Configuration::Thesis => &self.thesis,
+            Configuration::Default => &self.default,
+        }
+    }
+}
+
+/// The two configurations' steps, in [`Configuration::BOTH`]'s order.
+type Steps = [OptionClassStep; 2];
+
 fn rows<E, X>(
     environment: &'static str,
     env: &E,
     teachers: &Teachers<X>,
-    step: &OptionClassStep,
+    steps: &Steps,
     config: &HgDaggerConfig,
     seeds: &[u64],
 ) -> Result<Vec<Row>, String>
@@ -90,13 +108,17 @@ where
     seeds
         .iter()
         .map(|&seed| {
-            let with = twin(env, &teachers.random, config, &mut step.clone(), seed)?;
+            let [thesis, default] = steps
+                .clone()
+                .map(|mut step| twin(env, &teachers.random, config, &mut step, seed));
+            let (thesis, default) = (thesis?, default?);
             let without = twin(env, &teachers.random, config, &mut NoCorrection, seed)?;
             let conflict_free = twin(env, &teachers.fixed, config, &mut NoCorrection, seed)?;
             eprintln!(
-                "  {environment} seed {seed}: with OC {}/{DEFAULT_ROLLOUTS} {:?}, without {}/{DEFAULT_ROLLOUTS} {:?}, fixed-side teacher {}/{DEFAULT_ROLLOUTS}",
-                with.successes,
-                with.interventions_per_round,
+                "  {environment} seed {seed}: with OC thesis {}/{DEFAULT_ROLLOUTS}, default {}/{DEFAULT_ROLLOUTS} {:?}, without {}/{DEFAULT_ROLLOUTS} {:?}, fixed-side teacher {}/{DEFAULT_ROLLOUTS}",
+                thesis.successes,
+                default.successes,
+                default.interventions_per_round,
                 without.successes,
                 without.interventions_per_round,
                 conflict_free.successes,
@@ -104,7 +126,8 @@ where
             Ok(Row {
                 environment,
                 seed,
-                with_option_classes: with,
+                thesis,
+                default,
                 without,
                 conflict_free,
             })
@@ -133,13 +156,20 @@ fn schedule(quick: bool) -> HgDaggerConfig {
     }
 }
 
-/// The two checks of one environment's runs.
-fn checks(of: &[Row]) -> [Check; 2] {
+/// The two checks of one environment's runs with `configuration`'s step.
+fn checks(of: &[Row], configuration: Configuration) -> [Check; 2] {
     let environment = of.first().map_or("", |r| r.environment);
-    let fewest_of = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).min();
-    let fewest = fewest_of(|r| &r.with_option_classes).unwrap_or(0);
-    let total = |pick: fn(&Row) -> &Twin| of.iter().map(|r| pick(r).successes).sum::<usize>();
-    let (with, without) = (total(|r| &r.with_option_classes), total(|r| &r.without));
+    let successes = |pick: fn(&Row, Configuration) -> &Twin| -> Vec<usize> {
+        of.iter()
+            .map(|r| pick(r, configuration).successes)
+            .collect()
+    };
+    let (with_step, without_step) = (successes(Row::with), successes(|r, _| &r.without));
+    let fewest = with_step.iter().copied().min().unwrap_or(0);
+    let (with, without) = (
+        with_step.iter().sum::<usize>(),
+        without_step.iter().sum::<usize>(),
+    );
     [
         Check::new(
             format!(
@@ -149,14 +179,25 @@ fn checks(of: &[Row]) -> [Check; 2] {
             ">= 24 in every run (fewest successes)",
             fewest >= 24,
         )
-        .uncorrected(fewest_of(|r| &r.without)),
+        .uncorrected(without_step.iter().copied().min())
+        .of(configuration),
         Check::new(
             format!("{environment}: the no-OC twin does measurably worse"),
             json!({ "with_successes": with, "without_successes": without }),
             format!("without <= with - {} (one rollout per run)", of.len()),
             without + of.len() <= with,
-        ),
+        )
+        .of(configuration),
     ]
+}
+
+/// `configuration`'s part of every run, for `data.configurations`.
+fn configuration_runs(rows: &[&Row], configuration: Configuration) -> serde_json::Value {
+    json!({ "runs": rows.iter().map(|r| json!({
+        "environment": r.environment,
+        "seed": r.seed,
+        "with_option_classes": r.with(configuration),
+    })).collect::<Vec<_>>() })
 }
 
 pub fn run(options: &Options) -> Result<Reproduced, String> {
@@ -167,6 +208,12 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let config = schedule(options.quick);
     let discrete = ActionKind::Discrete;
     let step = OptionClassStep::for_actions(discrete);
+    // The thesis' step as the figures run it: its configuration with the split network on
+    // the figures' schedule (one label per class, as for discrete agents).
+    let thesis = OptionClassStep {
+        config: oc_figures::split_configured(Configuration::Thesis, options.quick),
+    };
+    let steps: Steps = [thesis, step.clone()];
     let obstacle = Obstacle2D::new(Obstacle2DConfig {
         action_kind: discrete,
         ..Obstacle2DConfig::default()
@@ -182,7 +229,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "Obstacle2D",
             &obstacle,
             &teachers(|c| obstacle.demonstrator(c))?,
-            &step,
+            &steps,
             &config,
             seeds,
         )?,
@@ -190,12 +237,16 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "Reach3D",
             &reach,
             &teachers(|c| reach.demonstrator(c))?,
-            &step,
+            &steps,
             &config,
             seeds,
         )?,
     ];
-    let checks = by_environment.iter().flat_map(|of| checks(of)).collect();
+    let checks = Configuration::BOTH
+        .into_iter()
+        .flat_map(|c| by_environment.iter().flat_map(move |of| checks(of, c)))
+        .collect();
+    let runs: Vec<&Row> = by_environment.iter().flatten().collect();
     Ok(Reproduced {
         parameters: json!({
             "seeds": seeds,
@@ -203,14 +254,23 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
             "actions": "discrete {-1, 0, 1} (both environments' discrete variant and its demonstrator)",
             "teacher": "random side per demonstration and per intervention, 50/50",
             "reference_teacher": "always left (conflict_free)",
-            "option_classes": format!(
-                "OptionClassStep::for_actions({discrete:?}) before every retraining: the default configuration with Replacement::{:?}",
-                step.config.replacement
-            ),
+            "option_classes": {
+                "thesis": "OptionClassConfig::thesis(1), split network on the figures' schedule, before every retraining",
+                "default": format!(
+                    "OptionClassStep::for_actions({discrete:?}) before every retraining: the default configuration with Replacement::{:?}",
+                    step.config.replacement
+                ),
+            },
             "rollouts": DEFAULT_ROLLOUTS,
             "evaluation_seed": EVALUATION_SEED,
         }),
-        data: json!({ "runs": by_environment.iter().flatten().collect::<Vec<_>>() }),
+        data: json!({
+            "runs": runs,
+            "configurations": {
+                "thesis": configuration_runs(&runs, Configuration::Thesis),
+                "default": configuration_runs(&runs, Configuration::Default),
+            },
+        }),
         figure: None,
         checks,
         recorded: Vec::new(),
