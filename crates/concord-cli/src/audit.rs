@@ -481,6 +481,7 @@ fn figures(
     let conflict_scale = Scale {
         label: "max conflict".into(),
         range: Some((0.0, if largest > 0.0 { largest } else { 1.0 })),
+        ..Scale::default()
     };
     let shown = Shown::of(data.len(), dims.len());
     let shaded = |k: usize, title: String, value: Vec<f64>, scale: Scale| {
@@ -531,6 +532,7 @@ fn figures(
                     Scale {
                         label: format!("variance of {name}"),
                         range: None,
+                        ..Scale::default()
                     },
                 )
             })
@@ -942,6 +944,7 @@ mod tests {
                         let scale = Scale {
                             label: "v".into(),
                             range: None,
+                            ..Scale::default()
                         };
                         Panel::shaded(format!("a{k}"), axes(), "", points(), value, scale)
                     }

@@ -31,7 +31,7 @@ use concord_options::{
     EpisodeConflict, OptionClassConfig, Outcome as Judged, Strategy, correction_outcome,
     dropping_outcome, episode_conflicts, option_classes, resolve,
 };
-use concord_plot::{Axis, Colour, Figure, Layer, Panel, Scale};
+use concord_plot::{Axis, Colour, Figure, Layer, Palette, Panel, Scale};
 use serde_json::json;
 
 use crate::output::{check_directory_outputs, write_json, write_svg};
@@ -354,6 +354,8 @@ fn demonstrations_figure(env: &Obstacle2D, raw: &Dataset, variants: &[Variant]) 
     let scale = Scale {
         label: format!("lateral action {name}"),
         range: Some((-reach, reach)),
+        // Left blue, right red: the thesis' colours for the two sides.
+        palette: Palette::BlueRed,
     };
     let panels = variants
         .iter()
@@ -404,6 +406,7 @@ fn conflict_figure(env: &Obstacle2D, demos: &Dataset, report: &ConflictReport) -
             let scale = Scale {
                 label: format!("conflict value ({})", d.name),
                 range: Some((0.0, 1.0)),
+                ..Scale::default()
             };
             let title = format!("conflict in {} (matrix mean {:.4})", d.name, d.matrix_mean);
             shaded_panel(env, title, demos, d.point_max.clone(), scale)

@@ -637,13 +637,13 @@ impl<'a> World<'a> {
         let step = self.data.step();
         // Stretches: per trajectory, runs of class rows with gaps of at most `max_gap`
         // steps, the gaps filled with the trajectory's rows no other class owns.
-        let mut by_trajectory: Vec<(usize, Vec<usize>)> = Vec::new();
+        // (The stretches are sorted by their first row below, so the trajectories' order
+        // here does not matter.)
+        let mut by_trajectory: std::collections::BTreeMap<usize, Vec<usize>> =
+            std::collections::BTreeMap::new();
         for &r in rows {
             let (t, i) = self.place[r];
-            match by_trajectory.iter_mut().find(|(tt, _)| *tt == t) {
-                Some((_, places)) => places.push(i),
-                None => by_trajectory.push((t, vec![i])),
-            }
+            by_trajectory.entry(t).or_default().push(i);
         }
         let mut stretches: Vec<Vec<usize>> = Vec::new();
         let mut fill = 0;
@@ -763,13 +763,25 @@ impl<'a> World<'a> {
         // The rows that move the winner's way, in its stretches or anywhere else (a
         // demonstrator of the winning option just outside the class): the actions a rewrite
         // may copy.
+        // Asked of the same rows again and again (every rewritten row's neighbours): each
+        // row's answer is kept.
+        let known = std::cell::RefCell::new(std::collections::HashMap::new());
         let winner_like = |r: usize| {
-            let m = motion.of(r);
-            norm(&m) >= self.moving
-                && best_option(&m) == Some(winner)
-                && cosine(&m, &directions[winner]) >= self.params.opposition
+            *known.borrow_mut().entry(r).or_insert_with(|| {
+                let m = motion.of(r);
+                norm(&m) >= self.moving
+                    && best_option(&m) == Some(winner)
+                    && cosine(&m, &directions[winner]) >= self.params.opposition
+            })
         };
-        if !(0..self.data.len()).any(winner_like) {
+        // Whether any row at all moves the winner's way: the winner's own stretches first
+        // (they nearly always hold one), every row only when they do not.
+        let mut winner_rows = stretches
+            .iter()
+            .zip(&option_of)
+            .filter(|&(_, &o)| o == winner)
+            .flat_map(|(rows, _)| rows.iter().copied());
+        if !(winner_rows.any(winner_like) || (0..self.data.len()).any(winner_like)) {
             return Ok(None);
         }
         let class_id = plan.classes.len();
@@ -952,14 +964,25 @@ impl World<'_> {
                 .filter(|&k| (actions.get(r, k) - actions.get(s, k)).abs() > self.tolerance[k])
                 .count()
         };
-        Ok(self
-            .tree
-            .within(self.states.row(r), 2.0 * self.radius)?
-            .into_iter()
-            .filter(|nb| may(nb.row))
-            .map(|nb| (differing(nb.row), nb.distance, nb.row))
-            .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)))
-            .map(|(_, _, s)| s))
+        // The least of a total order over the neighbours: their order of visit is free.
+        let mut best: Option<(usize, f64, usize)> = None;
+        self.tree
+            .visit_within(self.states.row(r), 2.0 * self.radius, |nb| {
+                if !may(nb.row) {
+                    return;
+                }
+                let candidate = (differing(nb.row), nb.distance, nb.row);
+                let better = best.is_none_or(|b| {
+                    (candidate.0.cmp(&b.0))
+                        .then(candidate.1.total_cmp(&b.1))
+                        .then(candidate.2.cmp(&b.2))
+                        .is_lt()
+                });
+                if better {
+                    best = Some(candidate);
+                }
+            })?;
+        Ok(best.map(|(_, _, s)| s))
     }
 }
 

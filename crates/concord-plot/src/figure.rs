@@ -128,12 +128,27 @@ pub enum Colour {
 
 /// A continuous colour scale for values (uncertainty, conflict, action): drawn as a colour
 /// bar with its label beside the panel.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Scale {
     /// E.g. "conflict value".
     pub label: String,
     /// `(low, high)`; `None` fits the values.
     pub range: Option<(f64, f64)>,
+    /// The colours the range maps onto (absent in JSON: viridis).
+    #[serde(default)]
+    pub palette: Palette,
+}
+
+/// The colour map of a [`Scale`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Palette {
+    /// Viridis, dark to bright: for magnitudes (uncertainty, conflict).
+    #[default]
+    Viridis,
+    /// Blue through white to red: for signed values whose two ends are two sides, as the
+    /// thesis draws a sidestep to the left (blue) and to the right (red).
+    BlueRed,
 }
 
 /// Something drawn on a panel. Every layer with a non-empty `label` appears in the legend.
@@ -236,6 +251,7 @@ mod tests {
         let scale = Scale {
             label: "v".into(),
             range: None,
+            ..Scale::default()
         };
         let shaded = Panel::shaded("s", axes(), "", points(), vec![0.1, 0.2], scale.clone());
         assert_eq!(

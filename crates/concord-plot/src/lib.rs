@@ -32,7 +32,7 @@
 //!                 x: x.clone(),
 //!                 y: vec![0.5, -0.5, 0.4, -0.6],
 //!                 value: vec![0.1, 0.9, 0.8, 0.2],
-//!                 scale: Scale { label: "conflict value".into(), range: Some((0.0, 1.0)) },
+//!                 scale: Scale { label: "conflict value".into(), range: Some((0.0, 1.0)), ..Scale::default() },
 //!             },
 //!             Layer::Curve {
 //!                 label: "policy".into(),
@@ -56,9 +56,10 @@
 //!   label, a legend (a cluster layer gets one entry per cluster and one for noise; with
 //!   more than nine clusters the colours repeat and the clusters share one entry saying
 //!   how many there are). Each
-//!   [`Layer::Shaded`] gets a colour bar with its scale's label beside the panel, in viridis
-//!   (computed here from nine stops of matplotlib's table); values beyond a fixed scale
-//!   range take the end colours. Clusters use tab10 without grey; noise is light grey.
+//!   [`Layer::Shaded`] gets a colour bar with its scale's label beside the panel, in its
+//!   [`Palette`]: viridis (computed here from nine stops of matplotlib's table) or, for
+//!   signed values with two sides, blue-white-red (ColorBrewer's RdBu ends); values beyond a
+//!   fixed scale range take the end colours. Clusters use tab10 without grey; noise is light grey.
 //! - The legend goes beside the axes, between the data area and any colour bar, one entry
 //!   below the other: it never covers data. Panels are 460 x 360 px plus 100 px per colour
 //!   bar plus the legend's width, widened when a caption or the figure title would not fit
@@ -95,6 +96,6 @@ mod page;
 mod render;
 
 pub use error::PlotError;
-pub use figure::{Axis, Colour, Figure, Layer, Panel, Scale};
+pub use figure::{Axis, Colour, Figure, Layer, Palette, Panel, Scale};
 pub use page::{CheckRow, Link, Page, Section, Table, escape, missing_links};
 pub use render::render_svg;

@@ -13,7 +13,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::clip;
 use crate::error::PlotError;
-use crate::figure::{Colour, Figure, Layer, Panel, Scale};
+use crate::figure::{Colour, Figure, Layer, Palette, Panel, Scale};
 
 /// Size of one panel of the grid, in SVG pixels.
 const CELL_W: u32 = 460;
@@ -156,11 +156,27 @@ enum Swatch {
     Fill(RGBAColor),
 }
 
-/// A colour bar: the scale's label and the value range mapped onto viridis.
+/// A colour bar: the scale's label and the value range mapped onto its palette.
 struct ColourBar {
     label: String,
     low: f64,
     high: f64,
+    palette: Palette,
+}
+
+impl ColourBar {
+    /// The colour of `value` (the ends' colours beyond the range).
+    fn colour_of(&self, value: f64) -> RGBColor {
+        self.colour_at((value - self.low) / (self.high - self.low))
+    }
+
+    /// The palette's colour at `t` in [0, 1].
+    fn colour_at(&self, t: f64) -> RGBColor {
+        match self.palette {
+            Palette::Viridis => viridis(t),
+            Palette::BlueRed => blue_red(t),
+        }
+    }
 }
 
 struct PreparedLayer {
@@ -376,14 +392,12 @@ fn prepare(layer: &Layer, at: &dyn Fn() -> String) -> Result<PreparedLayer, Plot
             same_len(at, ("x", x.len()), ("value", value.len()))?;
             let bar = colour_bar(scale, x, y, value, at)?;
             let dots = dots(x, y, |i| {
-                value[i]
-                    .is_finite()
-                    .then(|| viridis((value[i] - bar.low) / (bar.high - bar.low)))
+                value[i].is_finite().then(|| bar.colour_of(value[i]))
             });
             PreparedLayer {
                 skipped: x.len() - dots.len(),
                 marks: Marks::Dots(dots),
-                legend: with_label(Swatch::Dot(viridis(0.5))),
+                legend: with_label(Swatch::Dot(bar.colour_at(0.5))),
                 bar: Some(bar),
             }
         }
@@ -551,6 +565,7 @@ fn colour_bar(
         label: scale.label.clone(),
         low,
         high,
+        palette: scale.palette,
     })
 }
 
@@ -615,6 +630,19 @@ fn cluster_legend(label: &str, cluster: &[Option<usize>]) -> Vec<(String, Swatch
     legend
 }
 
+/// Blue (0) through near-white (0.5) to red (1), clamped (NaN: blue, as viridis): ColorBrewer
+/// RdBu's ends and middle, linearly between them.
+fn blue_red(t: f64) -> RGBColor {
+    interpolated(
+        &[
+            (33.0, 102.0, 172.0),
+            (247.0, 247.0, 247.0),
+            (178.0, 24.0, 43.0),
+        ],
+        t,
+    )
+}
+
 /// Viridis (matplotlib's perceptually uniform colormap) at `t` in [0, 1], clamped, by linear
 /// interpolation between nine stops of the published table.
 fn viridis(t: f64) -> RGBColor {
@@ -629,12 +657,18 @@ fn viridis(t: f64) -> RGBColor {
         (110.0, 206.0, 88.0),
         (253.0, 231.0, 37.0),
     ];
+    interpolated(&STOPS, t)
+}
+
+/// The colour at `t` in [0, 1] (clamped; NaN: the first stop) of evenly spaced `stops` (at
+/// least two), linearly between the two around it.
+fn interpolated(stops: &[(f64, f64, f64)], t: f64) -> RGBColor {
     let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
-    let position = t * (STOPS.len() - 1) as f64;
-    // `position` is in [0, 8], so the floor is a valid index and the cast is exact.
-    let i = (position.floor() as usize).min(STOPS.len() - 2);
+    let position = t * (stops.len() - 1) as f64;
+    // `position` is in [0, stops - 1], so the floor is a valid index and the cast is exact.
+    let i = (position.floor() as usize).min(stops.len() - 2);
     let f = position - i as f64;
-    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let (a, b) = (stops[i], stops[i + 1]);
     let mix = |p: f64, q: f64| (p + (q - p) * f).round().clamp(0.0, 255.0) as u8;
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
@@ -822,7 +856,7 @@ fn draw_colour_bar<DB: DrawingBackend>(
         let t = (k as f64 + 0.5) / BAR_STEPS as f64;
         // Each step overlaps the next one's half, so no anti-aliased seams show between them.
         let hi = (lo + 2.0 * step).min(bar.high);
-        Rectangle::new([(0.0, lo), (1.0, hi)], viridis(t).filled())
+        Rectangle::new([(0.0, lo), (1.0, hi)], bar.colour_at(t).filled())
     }))?;
     Ok(())
 }
@@ -830,6 +864,17 @@ fn draw_colour_bar<DB: DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn blue_red_goes_from_blue_through_white_to_red() {
+        assert_eq!(blue_red(0.0), RGBColor(33, 102, 172));
+        assert_eq!(blue_red(0.5), RGBColor(247, 247, 247));
+        assert_eq!(blue_red(1.0), RGBColor(178, 24, 43));
+        assert_eq!(blue_red(2.0), blue_red(1.0));
+        assert_eq!(blue_red(f64::NAN), blue_red(0.0));
+        let reds: Vec<u8> = (0..=10).map(|k| blue_red(f64::from(k) / 20.0).0).collect();
+        assert!(reds.windows(2).all(|w| w[0] <= w[1]), "{reds:?}");
+    }
 
     #[test]
     fn viridis_hits_its_ends_and_is_monotone_in_green() {

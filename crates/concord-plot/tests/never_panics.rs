@@ -54,6 +54,7 @@ fn layer_of(n: usize) -> impl Strategy<Value = Layer> {
                 scale: Scale {
                     label: "value".into(),
                     range,
+                    ..Scale::default()
                 },
             }
         }),

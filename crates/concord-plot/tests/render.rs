@@ -1,7 +1,7 @@
 //! Rendering a figure with every kind of layer: the text a reader needs is in the SVG, the
 //! output is deterministic, and bad input is an error naming where it is.
 
-use concord_plot::{Axis, Colour, Figure, Layer, Panel, PlotError, Scale, render_svg};
+use concord_plot::{Axis, Colour, Figure, Layer, Palette, Panel, PlotError, Scale, render_svg};
 
 fn sample() -> Figure {
     let xs: Vec<f64> = (0..40).map(|i| f64::from(i) / 39.0 * 6.0 - 3.0).collect();
@@ -49,6 +49,7 @@ fn sample() -> Figure {
                     scale: Scale {
                         label: "conflict value".into(),
                         range: Some((0.0, 1.0)),
+                        ..Scale::default()
                     },
                 }],
             },
@@ -152,6 +153,34 @@ fn titles_axis_labels_ticks_legend_and_colour_bar_are_text_in_the_svg() {
     assert!(upper.contains("FILL=\"#440356\""), "no dark viridis end");
     assert!(upper.contains("FILL=\"#F4E528\""), "no light viridis end");
     assert!(!svg.contains("NaN") && !svg.contains("inf"));
+}
+
+#[test]
+fn a_blue_red_scale_draws_the_two_sides_blue_and_red() {
+    let figure = Figure {
+        name: "sides".into(),
+        title: "two sides".into(),
+        columns: 1,
+        panels: vec![Panel::shaded(
+            "lateral action",
+            (Axis::new("x"), Axis::new("y")),
+            "demonstrations",
+            (vec![0.0, 1.0], vec![0.0, 1.0]),
+            vec![-1.0, 1.0],
+            Scale {
+                label: "action a_x".into(),
+                range: Some((-1.0, 1.0)),
+                palette: Palette::BlueRed,
+            },
+        )],
+    };
+    let upper = render_svg(&figure).unwrap().to_uppercase();
+    // The dots at -1 and +1 take the palette's ends; nothing is drawn in viridis.
+    assert!(upper.contains("FILL=\"#2166AC\""), "no blue (left) dot");
+    assert!(upper.contains("FILL=\"#B2182B\""), "no red (right) dot");
+    assert!(!upper.contains("#440356") && !upper.contains("#F4E528"));
+    let json = serde_json::to_string(&figure).unwrap();
+    assert!(json.contains("\"palette\":\"blue_red\""), "{json}");
 }
 
 #[test]

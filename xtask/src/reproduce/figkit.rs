@@ -189,6 +189,7 @@ pub fn shaded_panel(
         Scale {
             label: scale.into(),
             range,
+            ..Scale::default()
         },
     )
 }

@@ -16,7 +16,7 @@ use concord_options::{
     Cleaned, CorrectionReport, Detector, DimensionOutcome, OptionClassConfig, Outcome, PairRule,
     Training, correction_outcome, opposing_pairs, option_classes,
 };
-use concord_plot::{Axis, Colour, Layer, Panel, Scale};
+use concord_plot::{Axis, Colour, Layer, Palette, Panel, Scale};
 use serde_json::{Value, json};
 
 use super::{Check, Configuration, Options};
@@ -223,11 +223,13 @@ fn rounded(values: &[f64]) -> Vec<f64> {
     values.iter().map(|&v| round(v)).collect()
 }
 
-/// The action scale of `[-1, 1]` actions.
+/// The action scale of `[-1, 1]` actions: negative (left) blue, positive (right) red, the
+/// thesis' colours for the two sides.
 pub fn action_scale(name: &str) -> Scale {
     Scale {
         label: format!("action {name}"),
         range: Some((-1.0, 1.0)),
+        palette: Palette::BlueRed,
     }
 }
 
@@ -236,6 +238,7 @@ pub fn score_scale(label: &str) -> Scale {
     Scale {
         label: label.to_owned(),
         range: Some((0.0, 1.0)),
+        ..Scale::default()
     }
 }
 
