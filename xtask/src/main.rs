@@ -44,7 +44,7 @@ enum Command {
         #[arg(long)]
         quick: bool,
         /// Only this case of a benchmark with named cases (repeatable; `pipeline`: 1k, 30k,
-        /// 300k, 300k-38x24, 3M, iterative).
+        /// 300k, 30k-38x24, 100k-38x24, 300k-38x24, 3M, iterative).
         #[arg(long = "case", value_name = "CASE")]
         cases: Vec<String>,
         /// List the benchmarks and exit.

@@ -16,8 +16,9 @@
 //! in the same run; and `30k-per-episode-scenes` (recorded, not judged): 30k x 9/7 where
 //! every episode has its own scene, so no two episodes meet in the full state (see
 //! [`Scenes`]). `--quick` runs 1k and 5k only. `--case NAME` (repeatable) runs only the named
-//! cases: `30k-whole-epochs`, `1k`, `30k`, `300k`, `300k-38x24`, `3M`, `iterative`,
-//! `30k-per-episode-scenes`.
+//! cases: `30k-whole-epochs`, `1k`, `30k`, `300k`, `30k-38x24`, `100k-38x24`, `300k-38x24`,
+//! `3M`, `iterative`, `30k-per-episode-scenes`. `30k-38x24` and `100k-38x24` (recorded, not
+//! judged) show how the 38-D pass grows with rows.
 //!
 //! Each target of issue 16 is written beside its case with `pass: true/false`; the bars are
 //! fixed here, before measuring, and never adjusted to the result.
@@ -127,6 +128,27 @@ const CASES: &[Case] = &[
         action_dim: 7,
         max_seconds: Some(120.0),
         max_peak_bytes: Some(4 * GIB),
+        whole_epochs: false,
+        scenes: LAYOUTS,
+    },
+    // Recorded, not judged: how the 38-D pass grows with rows, for the 300k case's bar.
+    Case {
+        name: "30k-38x24",
+        rows: 30_000,
+        state_dim: 38,
+        action_dim: 24,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+        scenes: LAYOUTS,
+    },
+    Case {
+        name: "100k-38x24",
+        rows: 100_000,
+        state_dim: 38,
+        action_dim: 24,
+        max_seconds: None,
+        max_peak_bytes: None,
         whole_epochs: false,
         scenes: LAYOUTS,
     },
