@@ -21,22 +21,12 @@ use concord_options::{Cleaned, OptionClassConfig, Outcome, PairRule, correction_
 use concord_plot::{Figure, Panel};
 use serde_json::{Value, json};
 
-use super::fig_b1::{K, Mode, MultiModal, outline, worlds};
+use super::fig_b1::{CENTRE, K, Mode, MultiModal, outline, worlds};
 use super::oc_figures::{
     self, action_panel, changed_layer, changed_rows, conflict_rows, honest_check, mean_over, round,
     score_scale, state_panel,
 };
 use super::{Check, Configuration, Options, Recorded, Reproduced};
-
-/// The main conflict region: the default obstacle, 6 demonstrations passing on each side.
-const CENTRE: Mode = Mode {
-    name: "centre",
-    centre: [0.5, 0.5],
-    half_width: 0.1,
-    start_x: [0.4, 0.6],
-    sides: [6, 6],
-    speed: 1.0,
-};
 
 /// The second obstacle, apart from the centre: 5 demonstrations pass it on the left,
 /// starting in the right part of the interval below it.

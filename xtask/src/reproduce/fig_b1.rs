@@ -61,15 +61,19 @@ pub(super) struct Mode {
 /// is 0.36 of the centre's, under the thesis' threshold of 0.5 on the normalised scores).
 const WEAK_SPEED: f64 = 0.6;
 
+/// The main conflict region: the default obstacle, 6 demonstrations passing on each side
+/// (Fig. 4.12's too).
+pub(super) const CENTRE: Mode = Mode {
+    name: "centre",
+    centre: [0.5, 0.5],
+    half_width: 0.1,
+    start_x: [0.4, 0.6],
+    sides: [6, 6],
+    speed: 1.0,
+};
+
 const MODES: [Mode; 3] = [
-    Mode {
-        name: "centre",
-        centre: [0.5, 0.5],
-        half_width: 0.1,
-        start_x: [0.4, 0.6],
-        sides: [6, 6],
-        speed: 1.0,
-    },
+    CENTRE,
     Mode {
         name: "left",
         centre: [0.2, 0.4],
