@@ -105,14 +105,14 @@ fn main() -> ExitCode {
             quick,
             out,
             only,
-            sensitivity: false,
-        } => reproduce::run(&only, &out, quick),
-        Command::Reproduce {
-            quick,
-            out,
-            only,
-            sensitivity: true,
-        } => reproduce::sensitivity::run(&only, &out, quick),
+            sensitivity,
+        } => {
+            if sensitivity {
+                reproduce::sensitivity::run(&only, &out, quick)
+            } else {
+                reproduce::run(&only, &out, quick)
+            }
+        }
         Command::Test => test::run(),
         Command::Fuzz {
             readers,

@@ -177,7 +177,19 @@ impl ColourBar {
             Palette::BlueRed => blue_red(t),
         }
     }
+
+    /// The layer's dot in the legend: viridis' middle; for blue-white-red, whose middle is
+    /// white (invisible on the page), grey: the two sides' colours are on the bar.
+    fn legend_colour(&self) -> RGBColor {
+        match self.palette {
+            Palette::Viridis => viridis(0.5),
+            Palette::BlueRed => LEGEND_GREY,
+        }
+    }
 }
+
+/// The legend dot of a two-sided scale.
+const LEGEND_GREY: RGBColor = RGBColor(128, 128, 128);
 
 struct PreparedLayer {
     marks: Marks,
@@ -397,7 +409,7 @@ fn prepare(layer: &Layer, at: &dyn Fn() -> String) -> Result<PreparedLayer, Plot
             PreparedLayer {
                 skipped: x.len() - dots.len(),
                 marks: Marks::Dots(dots),
-                legend: with_label(Swatch::Dot(bar.colour_at(0.5))),
+                legend: with_label(Swatch::Dot(bar.legend_colour())),
                 bar: Some(bar),
             }
         }

@@ -179,6 +179,8 @@ fn a_blue_red_scale_draws_the_two_sides_blue_and_red() {
     assert!(upper.contains("FILL=\"#2166AC\""), "no blue (left) dot");
     assert!(upper.contains("FILL=\"#B2182B\""), "no red (right) dot");
     assert!(!upper.contains("#440356") && !upper.contains("#F4E528"));
+    // The legend's dot is grey, not the white middle of the scale.
+    assert!(upper.contains("FILL=\"#808080\""), "no grey legend dot");
     let json = serde_json::to_string(&figure).unwrap();
     assert!(json.contains("\"palette\":\"blue_red\""), "{json}");
 }

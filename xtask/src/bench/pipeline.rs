@@ -80,122 +80,54 @@ const LAYOUTS: Scenes = Scenes::Layouts(4);
 
 const GIB: u64 = 1 << 30;
 
+/// A case measured and written down but judged by no bar (the shared layouts, the default
+/// schedule); a judged case sets its bars over it.
+const fn recorded(name: &'static str, rows: usize, state_dim: usize, action_dim: usize) -> Case {
+    Case {
+        name,
+        rows,
+        state_dim,
+        action_dim,
+        max_seconds: None,
+        max_peak_bytes: None,
+        whole_epochs: false,
+        scenes: LAYOUTS,
+    }
+}
+
 const CASES: &[Case] = &[
     Case {
-        name: "30k-whole-epochs",
-        rows: 30_000,
-        state_dim: 9,
-        action_dim: 7,
-        max_seconds: None,
-        max_peak_bytes: None,
         whole_epochs: true,
-        scenes: LAYOUTS,
+        ..recorded("30k-whole-epochs", 30_000, 9, 7)
     },
+    recorded("1k", 1_000, 9, 7),
     Case {
-        name: "1k",
-        rows: 1_000,
-        state_dim: 9,
-        action_dim: 7,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
-    },
-    Case {
-        name: "30k",
-        rows: 30_000,
-        state_dim: 9,
-        action_dim: 7,
         max_seconds: Some(10.0),
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
+        ..recorded("30k", 30_000, 9, 7)
     },
     Case {
-        name: "30k-per-episode-scenes",
-        rows: 30_000,
-        state_dim: 9,
-        action_dim: 7,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
         scenes: Scenes::PerEpisode,
+        ..recorded("30k-per-episode-scenes", 30_000, 9, 7)
     },
     Case {
-        name: "300k",
-        rows: 300_000,
-        state_dim: 9,
-        action_dim: 7,
         max_seconds: Some(120.0),
         max_peak_bytes: Some(4 * GIB),
-        whole_epochs: false,
-        scenes: LAYOUTS,
+        ..recorded("300k", 300_000, 9, 7)
     },
     // Recorded, not judged: how the 38-D pass grows with rows, for the 300k case's bar.
+    recorded("30k-38x24", 30_000, 38, 24),
+    recorded("100k-38x24", 100_000, 38, 24),
     Case {
-        name: "30k-38x24",
-        rows: 30_000,
-        state_dim: 38,
-        action_dim: 24,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
-    },
-    Case {
-        name: "100k-38x24",
-        rows: 100_000,
-        state_dim: 38,
-        action_dim: 24,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
-    },
-    Case {
-        name: "300k-38x24",
-        rows: 300_000,
-        state_dim: 38,
-        action_dim: 24,
         max_seconds: Some(300.0),
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
+        ..recorded("300k-38x24", 300_000, 38, 24)
     },
     Case {
-        name: "3M",
-        rows: 3_000_000,
-        state_dim: 7,
-        action_dim: 7,
         max_seconds: Some(1800.0),
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
+        ..recorded("3M", 3_000_000, 7, 7)
     },
 ];
 
-const QUICK_CASES: &[Case] = &[
-    Case {
-        name: "1k",
-        rows: 1_000,
-        state_dim: 9,
-        action_dim: 7,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
-    },
-    Case {
-        name: "5k",
-        rows: 5_000,
-        state_dim: 9,
-        action_dim: 7,
-        max_seconds: None,
-        max_peak_bytes: None,
-        whole_epochs: false,
-        scenes: LAYOUTS,
-    },
-];
+const QUICK_CASES: &[Case] = &[recorded("1k", 1_000, 9, 7), recorded("5k", 5_000, 9, 7)];
 
 /// The iterative target: one pass after a 150-frame episode joins this many rows, under 1 s.
 const ITERATIVE_ROWS: usize = 30_000;
