@@ -15,6 +15,8 @@
 //! normalised uncertainty (detector seed 1); (e)-(h) each configuration's result on each set
 //! (seed 1), changed rows marked.
 
+use std::collections::BTreeSet;
+
 use concord_data::progress::Silent;
 use concord_envs::Env;
 use concord_options::{Cleaned, OptionClassConfig, Outcome, PairRule, correction_outcome};
@@ -65,8 +67,10 @@ const DETECTOR_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 const THESIS_PATTERN: &str = "set 4 (lone trajectory) 1/5, set 5 (one region) 4/5";
 
 /// One set's passes, one per detector seed, and their verdicts.
-struct Runs {
-    set: MultiModal,
+struct Runs<'a> {
+    set: &'a MultiModal,
+    /// The set's judge.
+    rule: PairRule,
     passes: Vec<Cleaned>,
     outcomes: Vec<Outcome>,
 }
@@ -88,20 +92,19 @@ fn tally(set4: &[Outcome], set5: &[Outcome]) -> (usize, usize, Value) {
 }
 
 /// [`tally`] of the uncleaned data, once per run: nothing resolved, every pair left.
-fn uncleaned(runs: &Runs) -> Result<Vec<Outcome>, String> {
-    let rule = rule(&runs.set)?;
-    let outcome =
-        correction_outcome(&runs.set.data, &runs.set.data, &rule).map_err(|e| e.to_string())?;
+fn uncleaned(runs: &Runs<'_>) -> Result<Vec<Outcome>, String> {
+    let outcome = correction_outcome(&runs.set.data, &runs.set.data, &runs.rule)
+        .map_err(|e| e.to_string())?;
     Ok(vec![outcome; runs.outcomes.len()])
 }
 
-fn runs(
-    set: MultiModal,
+fn runs<'a>(
+    set: &'a MultiModal,
     configuration: Configuration,
     seeds: &[u64],
     options: &Options,
-) -> Result<Runs, String> {
-    let rule = rule(&set)?;
+) -> Result<Runs<'a>, String> {
+    let rule = rule(set)?;
     let mut passes = Vec::new();
     let mut outcomes = Vec::new();
     for &seed in seeds {
@@ -117,6 +120,7 @@ fn runs(
     }
     Ok(Runs {
         set,
+        rule,
         passes,
         outcomes,
     })
@@ -127,15 +131,14 @@ fn rule(set: &MultiModal) -> Result<PairRule, String> {
 }
 
 /// The mean normalised uncertainty of the centre's and of the lone trajectory's
-/// conflicting rows in `cleaned`'s pass over `set`, and how many of the lone trajectory's
-/// rows conflict (`None` means when there are none).
-fn focus(set: &MultiModal, cleaned: &Cleaned) -> Result<Value, String> {
+/// conflicting rows (`conflict`, of `set`) in `cleaned`'s pass, and how many of the lone
+/// trajectory's rows conflict (`None` means when there are none).
+fn focus(set: &MultiModal, conflict: &BTreeSet<usize>, cleaned: &Cleaned) -> Value {
     let scores = oc_figures::normalised_scores(cleaned, K);
-    let conflict = conflict_rows(&set.data, &rule(set)?, K)?;
     let of = |m: usize| conflict.iter().copied().filter(move |&i| set.mode[i] == m);
     let lone = of(2).count();
     let mean = |m: usize| (lone > 0 || m == 0).then(|| round(mean_over(&scores, of(m))));
-    Ok(json!({ "centre": mean(0), "lone": mean(2), "lone_rows_in_conflict": lone }))
+    json!({ "centre": mean(0), "lone": mean(2), "lone_rows_in_conflict": lone })
 }
 
 /// Whether a [`focus`] shows the lone trajectory in conflict and scored below the centre.
@@ -147,7 +150,7 @@ fn lower_for_the_lone(focus: &Value) -> bool {
 }
 
 /// An after-panel of `runs`' first pass with its changed rows.
-fn after_panel(title: &str, runs: &Runs) -> Panel {
+fn after_panel(title: &str, runs: &Runs<'_>) -> Panel {
     let data = &runs.passes[0].data;
     let mut panel = action_panel(title, data, K);
     panel.layers.push(changed_layer(
@@ -164,7 +167,9 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         &DETECTOR_SEEDS
     };
     let n = seeds.len();
+    // Each set drawn once; both configurations and every seed see the same data.
     let lone = worlds(&LONE, options)?;
+    let one_region = worlds(&ONE_REGION, options)?;
     let before = super::fig_b1::pairs_per_mode(&lone, &lone.data, &rule(&lone)?)?;
     let mut checks = Vec::new();
     let mut recorded = vec![Recorded::new(
@@ -174,17 +179,13 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     )];
     let mut panels = vec![
         action_panel("(a) set 4: a lone conflicting trajectory", &lone.data, K),
-        action_panel(
-            "(b) set 5: one conflict region",
-            &worlds(&ONE_REGION, options)?.data,
-            K,
-        ),
+        action_panel("(b) set 5: one conflict region", &one_region.data, K),
     ];
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
         let c = configuration.name();
-        let set4 = runs(worlds(&LONE, options)?, configuration, seeds, options)?;
-        let set5 = runs(worlds(&ONE_REGION, options)?, configuration, seeds, options)?;
+        let set4 = runs(&lone, configuration, seeds, options)?;
+        let set5 = runs(&one_region, configuration, seeds, options)?;
         let (s4, s5, measured) = tally(&set4.outcomes, &set5.outcomes);
         let (_, _, uncorrected) = tally(&uncleaned(&set4)?, &uncleaned(&set5)?);
         let check = match configuration {
@@ -216,11 +217,12 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         );
         if configuration == Configuration::Thesis {
             // The mechanism the thesis gives: the lone trajectory's conflicts score lower.
+            let conflict = conflict_rows(&lone.data, &set4.rule, K)?;
             let per_seed: Vec<Value> = set4
                 .passes
                 .iter()
-                .map(|p| focus(&set4.set, p))
-                .collect::<Result<_, _>>()?;
+                .map(|p| focus(&lone, &conflict, p))
+                .collect();
             let lower = per_seed.iter().filter(|f| lower_for_the_lone(f)).count();
             checks.push(Check::new(
                 "set 4: the uncertainty network gives the lone trajectory's conflicts a lower uncertainty than the main region's: mean normalised score of the conflicting rows per detector seed",
@@ -243,7 +245,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
                 score_scale("normalised uncertainty"),
             ));
         }
-        let leaving = |r: &Runs| r.outcomes.iter().filter(|o| o.remaining > 0).count();
+        let leaving = |r: &Runs<'_>| r.outcomes.iter().filter(|o| o.remaining > 0).count();
         recorded.push(Recorded::new(
             format!("[{c}] runs that leave opposing pairs (the thesis' own notion of a failure), set 4 and set 5"),
             json!({ "set4": format!("{} of {n}", leaving(&set4)), "set5": format!("{} of {n}", leaving(&set5)) }),
@@ -294,7 +296,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     })
 }
 
-fn runs_json(runs: &Runs) -> Value {
+fn runs_json(runs: &Runs<'_>) -> Value {
     json!({
         "rows": runs.set.data.len(),
         "outcomes": runs.outcomes.iter().map(oc_figures::outcome_json).collect::<Vec<_>>(),
