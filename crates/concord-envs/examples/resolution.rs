@@ -1,4 +1,4 @@
-//! The acceptance sweep of the default (joint) resolution: four families of generated
+//! The acceptance sweep of the default (joint) resolution: six families of generated
 //! demonstration sets, each cleaned with `OptionClassConfig::default()` and no declared
 //! ranges or velocities, judged by the conflict metric; and behavioural cloning on the
 //! Obstacle2D benchmark-size sets, raw against cleaned, with continuous and rounded actions.
@@ -18,7 +18,9 @@
 //! runs the first sets of the split. Families: Obstacle2D with 20 and with 500
 //! demonstrations, Obstacle2D with 7 extra state features and 5 extra action dimensions
 //! (smooth functions of the state: arm joint angles, a gripper command), Reach3D, and Fork
-//! (the `reaching` kind: shared forward motion, lateral branches; see [`fork`]). Each
+//! (the `reaching` kind: shared forward motion, lateral branches; see [`fork`]), and Fork
+//! among agreeing joints (the same with 4-9 more joints both branches move alike; see
+//! [`agreeing_joints`]). Each
 //! set varies its generator with its seed: action noise 0.02/0.05/0.08, demonstrator speed
 //! 1/0.85/0.7, starts over `[0.4, 0.6]` or `[0.35, 0.65]`; sides are drawn per trajectory.
 //! A set succeeds when no converging opposite pair is left, no row is invented, stalled
@@ -208,15 +210,17 @@ enum Family {
     ObstacleWide,
     Reach,
     Fork,
+    ForkAgreeing,
 }
 
 impl Family {
-    const ALL: [Family; 5] = [
+    const ALL: [Family; 6] = [
         Family::Obstacle20,
         Family::Obstacle500,
         Family::ObstacleWide,
         Family::Reach,
         Family::Fork,
+        Family::ForkAgreeing,
     ];
 
     fn name(self) -> &'static str {
@@ -226,6 +230,7 @@ impl Family {
             Family::ObstacleWide => "Obstacle2D, 9-D states, 7-D actions",
             Family::Reach => "Reach3D, 20 demonstrations",
             Family::Fork => "Fork (reaching), 2-D or 9-D/7-D",
+            Family::ForkAgreeing => "Fork among agreeing joints",
         }
     }
 
@@ -266,12 +271,12 @@ impl Family {
                 let rule = conflict_rule(env.spec(), &data)?;
                 (data, rule)
             }
-            Family::Fork => {
+            Family::Fork | Family::ForkAgreeing => {
                 let data = fork(seed)?;
-                let data = if (seed / 2).is_multiple_of(2) {
-                    data
-                } else {
-                    widen(&data)?
+                let data = match self {
+                    Family::ForkAgreeing => agreeing_joints(&data, seed)?,
+                    _ if (seed / 2).is_multiple_of(2) => data,
+                    _ => widen(&data)?,
                 };
                 let mut velocity = vec![Some(0), Some(1)];
                 velocity.resize(data.action_dim(), None);
@@ -418,6 +423,55 @@ fn fork(seed: u64) -> Result<Dataset, Box<dyn std::error::Error>> {
             .action_names(vec!["a_x".into(), "a_y".into()])
             .build()?,
     )
+}
+
+/// Fork demonstrations ([`fork`]) whose arm has more joints that every demonstrator moves
+/// the same way on both branches, as a 7-DoF arm's other joints do while its end steers
+/// left or right (the bench's `reaching` kind): the conflict is confined to the lateral
+/// dimension while the others agree, and the whole motions' cosine rises with the agreeing
+/// joints. By seed: 4, 6 or 9 more joints (states `q2..`, each moved by its action,
+/// `q += 0.02 a`), a shared speed of 0.5/0.7/0.9 scaled per joint by a factor in
+/// `[0.8, 1.2]` drawn once per set, action noise 0.03, starts in `[0, 0.1]` per trajectory.
+fn agreeing_joints(data: &Dataset, seed: u64) -> Result<Dataset, Box<dyn std::error::Error>> {
+    use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xa9_ee);
+    let joints = [4, 6, 9][(seed % 3) as usize];
+    let base: f64 = [0.5, 0.7, 0.9][((seed / 3) % 3) as usize];
+    let speed: Vec<f64> = (0..joints)
+        .map(|_| base * rng.random_range(0.8..1.2))
+        .collect();
+    let noise: Normal<f64> = Normal::new(0.0, 0.03)?;
+    let (states_in, actions_in) = (data.states(), data.actions());
+    let (mut states, mut actions) = (Vec::new(), Vec::new());
+    let mut q = vec![0.0; joints];
+    for r in 0..data.len() {
+        if r == 0 || data.trajectory()[r] != data.trajectory()[r - 1] {
+            q.iter_mut().for_each(|v| *v = rng.random_range(0.0..0.1));
+        }
+        states.extend_from_slice(states_in.row(r));
+        states.extend_from_slice(&q);
+        actions.extend_from_slice(actions_in.row(r));
+        for (v, s) in q.iter_mut().zip(&speed) {
+            let a = (s + noise.sample(&mut rng)).clamp(-1.0, 1.0);
+            actions.push(a);
+            *v += 0.02 * a;
+        }
+    }
+    let names = |first: [&str; 2], prefix: &str| -> Vec<String> {
+        let mut v: Vec<String> = first.iter().map(|s| (*s).to_owned()).collect();
+        v.extend((0..joints).map(|k| format!("{prefix}{}", k + 2)));
+        v
+    };
+    Ok(Dataset::builder(
+        Matrix::new(data.len(), 2 + joints, states)?,
+        Matrix::new(data.len(), 2 + joints, actions)?,
+    )
+    .trajectory(data.trajectory().to_vec())
+    .step(data.step().to_vec())
+    .state_names(names(["x", "y"], "q"))
+    .action_names(names(["a_x", "a_y"], "a_q"))
+    .build()?)
 }
 
 /// Obstacle2D data with seven more state features and five more action dimensions, all
