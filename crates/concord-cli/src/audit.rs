@@ -28,8 +28,10 @@
 //! | `clusters.svg` | the state plane with the rows of each option class coloured by class, one panel per action column |
 //! | `histograms.svg` | per option class (the 12 largest), the histogram of its actions with the label it would get (only when there are classes) |
 //!
-//! The state plane is the first two state columns; with a single state column it is that
-//! column against the panel's action column. `plot_axes` in the JSON names them. A figure
+//! The state plane is the two state columns; with a single state column it is that column
+//! against the panel's action column; with more, a plane built from how the conflicting rows
+//! move (across: where their motions differ most; up: their mean motion; see [`StatePlane`]).
+//! `plot_axes` in the JSON names the axes (and gives a projection's weights). A figure
 //! draws at most [`MAX_POINTS_PER_FIGURE`] points (one row in `k` beyond that, said in each
 //! panel's title); the JSON has every row.
 //!
@@ -43,7 +45,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use concord::{CleanParams, ConflictParams, ResolutionKind, schema};
+use concord::{CleanParams, ConflictParams, ConflictPlane, ResolutionKind, conflict_plane, schema};
 use concord_conflict::{ConflictReport, Sigma};
 use concord_data::Dataset;
 use concord_options::{CorrectionReport, OptionClass};
@@ -118,8 +120,17 @@ struct Audit<'a> {
 
 #[derive(Serialize)]
 struct PlotAxes<'a> {
-    x: &'a str,
-    y: Option<&'a str>,
+    x: String,
+    y: Option<String>,
+    /// A projection's axes: per axis, a weight per state column over the states min-max
+    /// normalised to `[0, 1]` (`None`: `x` and `y` are state columns).
+    weights: Option<AxisWeights<'a>>,
+}
+
+#[derive(Serialize)]
+struct AxisWeights<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
 }
 
 #[derive(Serialize)]
@@ -241,7 +252,7 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     } = cleaner.audit(&data, &conflict_settings, bar.as_ref())?;
     let report = &classes.report;
 
-    let plane = StatePlane::of(&data);
+    let plane = StatePlane::of(&data, &conflicts)?;
     let membership: Vec<Vec<Option<usize>>> = data
         .action_names()
         .iter()
@@ -255,9 +266,16 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
         trajectories: data.trajectory_ids().len(),
         state_columns: data.state_names(),
         action_columns: data.action_names(),
-        plot_axes: PlotAxes {
-            x: &data.state_names()[0],
-            y: plane.y_state.map(|j| data.state_names()[j].as_str()),
+        plot_axes: {
+            let (x, y) = plane.labels(&data);
+            PlotAxes {
+                x,
+                y,
+                weights: plane.projection().map(|p| AxisWeights {
+                    x: &p.across,
+                    y: &p.along,
+                }),
+            }
         },
         conflict: conflict_summary(&data, &conflicts),
         uncertainty: UncertaintySummary {
@@ -314,47 +332,118 @@ fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<(), CliError> {
     std::fs::create_dir_all(dir).map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))
 }
 
-/// Where the rows sit in the plots: the first state column across, the second (or, with one
-/// state column, each panel's action) up.
-struct StatePlane {
-    y_state: Option<usize>,
+/// Where the rows sit in the plots. Two state columns are drawn as they are (first across);
+/// one state column is drawn against each panel's action; more, on [`conflict_plane`]'s
+/// plane, which shows where the conflicting rows part whichever columns that happens in.
+enum StatePlane {
+    /// One state column across, each panel's action up.
+    Line,
+    /// The two state columns.
+    Columns,
+    /// Across and along the conflicts, with every row's coordinates.
+    Projection {
+        plane: ConflictPlane,
+        x: Vec<f64>,
+        y: Vec<f64>,
+    },
 }
 
 impl StatePlane {
-    fn of(data: &Dataset) -> Self {
-        Self {
-            y_state: (data.state_dim() >= 2).then_some(1),
+    fn of(data: &Dataset, conflicts: &ConflictReport) -> Result<Self, CliError> {
+        Ok(match data.state_dim() {
+            1 => Self::Line,
+            2 => Self::Columns,
+            _ => {
+                let plane = conflict_plane(data, conflicts)?;
+                let (x, y) = plane.project(data)?;
+                Self::Projection { plane, x, y }
+            }
+        })
+    }
+
+    /// The axes' labels (`y`: `None` when each panel's action is up).
+    fn labels(&self, data: &Dataset) -> (String, Option<String>) {
+        let names = data.state_names();
+        match self {
+            Self::Line => (names[0].clone(), None),
+            Self::Columns => (names[0].clone(), Some(names[1].clone())),
+            Self::Projection { plane, .. } => (
+                axis_label("across", &plane.across, names),
+                Some(axis_label("along", &plane.along, names)),
+            ),
+        }
+    }
+
+    /// The projection's plane (`None`: the axes are columns).
+    fn projection(&self) -> Option<&ConflictPlane> {
+        match self {
+            Self::Projection { plane, .. } => Some(plane),
+            _ => None,
         }
     }
 
     /// The axes and the points' coordinates for the panel of action column `k`.
     fn coordinates(&self, data: &Dataset, k: usize) -> ((Axis, Axis), (Vec<f64>, Vec<f64>)) {
-        let x = data.states().column(0).collect();
-        let (y_label, y) = match self.y_state {
-            Some(j) => (&data.state_names()[j], data.states().column(j).collect()),
-            None => (&data.action_names()[k], data.actions().column(k).collect()),
-        };
-        (
-            (
-                Axis::new(data.state_names()[0].clone()),
-                Axis::new(y_label.clone()),
+        let (x_label, y_label) = self.labels(data);
+        let (x, y) = match self {
+            Self::Line => (
+                data.states().column(0).collect(),
+                data.actions().column(k).collect(),
             ),
-            (x, y),
-        )
+            Self::Columns => (
+                data.states().column(0).collect(),
+                data.states().column(1).collect(),
+            ),
+            Self::Projection { x, y, .. } => (x.clone(), y.clone()),
+        };
+        let y_label = y_label.unwrap_or_else(|| data.action_names()[k].clone());
+        ((Axis::new(x_label), Axis::new(y_label)), (x, y))
     }
 
     fn describe(&self, data: &Dataset) -> String {
-        let x = &data.state_names()[0];
-        match self.y_state {
-            Some(j) => format!(
-                "The plots show the state plane of the first two state columns: {x} across, {} up.",
-                data.state_names()[j]
-            ),
-            None => format!(
+        let (x, y) = self.labels(data);
+        match (self, y) {
+            (Self::Line, _) | (_, None) => format!(
                 "The data have one state column, so the plots show {x} across and each panel's action column up."
+            ),
+            (Self::Columns, Some(y)) => {
+                format!("The plots show the state plane: {x} across, {y} up.")
+            }
+            (Self::Projection { .. }, Some(y)) => format!(
+                "The states have {} columns, so the plots show a plane built from how the conflicting rows move (each state column min-max normalised to [0, 1], each row weighted by the square of its largest conflict): across, the direction in which their motions differ most, where two options part ({x}); up, their mean motion without that direction ({y}). The labels name the largest weights; audit.json has all of them (plot_axes.weights).",
+                data.state_dim()
             ),
         }
     }
+}
+
+/// `"across: 0.71 x + 0.52 q3 - 0.33 y"`: the axis' largest weights, at most three, those
+/// below 0.1 left out (all of them are in `audit.json`).
+fn axis_label(name: &str, weights: &[f64], names: &[String]) -> String {
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    order.sort_by(|&a, &b| {
+        weights[b]
+            .abs()
+            .total_cmp(&weights[a].abs())
+            .then(a.cmp(&b))
+    });
+    let mut label = format!("{name}:");
+    let shown = order
+        .iter()
+        .take(3)
+        .enumerate()
+        .filter(|&(i, &c)| i == 0 || weights[c].abs() >= 0.1);
+    for (i, &c) in shown {
+        let w = weights[c];
+        let sign = match (i, w < 0.0) {
+            (0, true) => " -",
+            (0, false) => "",
+            (_, true) => " -",
+            (_, false) => " +",
+        };
+        label.push_str(&format!("{sign} {:.2} {}", w.abs(), names[c]));
+    }
+    label
 }
 
 fn conflict_summary<'a>(data: &Dataset, report: &'a ConflictReport) -> ConflictSummary<'a> {
@@ -955,6 +1044,75 @@ mod tests {
             let svg = concord_plot::render_svg(&figure(clusters)).unwrap();
             assert!(svg.len() < 5_000_000, "{clusters}: {} bytes", svg.len());
         }
+    }
+
+    /// Two trajectories up a corridor, one stepping left and one right, with the state
+    /// columns `cols` of `[lateral, forward, steps counted]`.
+    fn corridor(cols: &[usize]) -> Dataset {
+        let names = ["x", "y", "clock"];
+        let (mut states, mut actions, mut trajectory) = (Vec::new(), Vec::new(), Vec::new());
+        for (t, side) in [(0, -1.0), (1, 1.0)] {
+            for k in 0..10 {
+                let step = f64::from(k);
+                let all = [0.5 + side * 0.02 * step, 0.05 * step, step];
+                states.extend(cols.iter().map(|&c| all[c]));
+                actions.extend_from_slice(&[side, 1.0]);
+                trajectory.push(t);
+            }
+        }
+        Dataset::builder(
+            concord_data::Matrix::new(20, cols.len(), states).unwrap(),
+            concord_data::Matrix::new(20, 2, actions).unwrap(),
+        )
+        .trajectory(trajectory)
+        .state_names(cols.iter().map(|&c| names[c].to_owned()).collect())
+        .action_names(vec!["a_x".into(), "a_y".into()])
+        .build()
+        .unwrap()
+    }
+
+    fn plane_of(data: &Dataset) -> StatePlane {
+        let conflicts = concord_conflict::conflict_report(
+            data,
+            &concord_conflict::ConflictConfig::default(),
+            &concord_data::progress::Silent,
+        )
+        .unwrap();
+        StatePlane::of(data, &conflicts).unwrap()
+    }
+
+    #[test]
+    fn two_state_columns_are_drawn_as_they_are_one_against_the_action_more_across_the_conflict() {
+        let columns = corridor(&[0, 1]);
+        let p = plane_of(&columns);
+        assert!(p.projection().is_none());
+        assert_eq!(p.labels(&columns), ("x".into(), Some("y".into())));
+        let (_, (px, py)) = p.coordinates(&columns, 0);
+        assert_eq!(px, columns.states().column(0).collect::<Vec<_>>());
+        assert_eq!(py, columns.states().column(1).collect::<Vec<_>>());
+
+        let line = corridor(&[1]);
+        let p = plane_of(&line);
+        assert_eq!(p.labels(&line), ("y".into(), None));
+        let ((_, up), (_, py)) = p.coordinates(&line, 1);
+        assert_eq!(up.label, "a_y");
+        assert_eq!(py, line.actions().column(1).collect::<Vec<_>>());
+
+        // The clock first: the first two columns are the clock and the forward position,
+        // which both sides share.
+        let wide = corridor(&[2, 1, 0]);
+        let p = plane_of(&wide);
+        let plane = p.projection().expect("three columns are projected");
+        let (x, y) = p.labels(&wide);
+        assert_eq!(x, "across: 1.00 x");
+        assert!(y.is_some_and(|y| y.starts_with("along: ") && y.contains("clock")));
+        let ((across, _), (px, _)) = p.coordinates(&wide, 0);
+        assert_eq!(across.label, "across: 1.00 x");
+        assert_eq!(
+            (px.clone(), plane.across.len()),
+            (plane.project(&wide).unwrap().0, 3)
+        );
+        assert!(px[9] < px[19], "the sides part across");
     }
 
     #[test]

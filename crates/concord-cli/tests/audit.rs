@@ -114,7 +114,7 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let keys = |v: &Value| -> BTreeSet<String> { v.as_object().unwrap().keys().cloned().collect() };
     let set =
         |names: &[&str]| -> BTreeSet<String> { names.iter().map(|s| (*s).to_owned()).collect() };
-    assert_eq!(json["schema_version"], 1);
+    assert_eq!(json["schema_version"], 2);
     assert_eq!(
         keys(&json),
         set(&[
@@ -208,7 +208,10 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     assert_eq!(json["rows"], 1027);
     assert_eq!(json["trajectories"], 20);
     assert_eq!(json["action_columns"], serde_json::json!(["a_x", "a_y"]));
-    assert_eq!(json["plot_axes"], serde_json::json!({"x": "x", "y": "y"}));
+    assert_eq!(
+        json["plot_axes"],
+        serde_json::json!({"x": "x", "y": "y", "weights": null})
+    );
     let plots: BTreeSet<String> = json["files"]["plots"]
         .as_array()
         .unwrap()
@@ -332,6 +335,53 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
         std::fs::read(report.join("audit.json")).unwrap(),
         std::fs::read(again.join("audit.json")).unwrap()
     );
+}
+
+/// The fixture with two more state columns in front, a clock and the trajectory's context:
+/// the first two columns no longer see the lateral conflict, the audit's plane still does.
+#[test]
+fn wide_states_are_drawn_across_the_conflict() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("wide.csv");
+    let text = std::fs::read_to_string(fixture("obstacle2d_demos.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut wide = String::from("trajectory,step,clock,context,x,y,a_x,a_y\n");
+    assert_eq!(lines.next(), Some("trajectory,step,x,y,a_x,a_y"));
+    for line in lines {
+        let (trajectory, rest) = line.split_once(',').unwrap();
+        let (step, rest) = rest.split_once(',').unwrap();
+        let clock = step.parse::<f64>().unwrap() / 100.0;
+        let context = 0.01 * trajectory.parse::<f64>().unwrap();
+        wide.push_str(&format!("{trajectory},{step},{clock},{context},{rest}\n"));
+    }
+    std::fs::write(&input, wide).unwrap();
+    let report = dir.path().join("report");
+    let (code, _, stderr) = audit(&input, &report);
+    assert_eq!(code, Some(0), "{stderr}");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("audit.json")).unwrap()).unwrap();
+    assert_eq!(
+        json["state_columns"],
+        serde_json::json!(["clock", "context", "x", "y"])
+    );
+    let axes = &json["plot_axes"];
+    let across: Vec<f64> = axes["weights"]["x"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(number)
+        .collect();
+    assert_eq!(across.len(), 4);
+    // Across is the lateral position, where the two sides part; the context never moves.
+    assert!(across[2] > 0.9, "{axes}");
+    assert!(across[1].abs() < 1e-9, "{axes}");
+    assert!(
+        axes["x"].as_str().unwrap().starts_with("across: "),
+        "{axes}"
+    );
+    assert!(axes["y"].as_str().unwrap().starts_with("along: "), "{axes}");
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    assert!(html.contains("where two options part"), "{html}");
 }
 
 #[test]

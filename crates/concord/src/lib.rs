@@ -45,6 +45,7 @@ mod clean;
 mod conflict;
 mod error;
 mod params;
+mod plane;
 pub mod schema;
 mod table;
 
@@ -58,6 +59,7 @@ pub use params::{
     CONSENSUS_SEEDS, CleanParams, Cleaner, DetectorKind, ReplacementKind, ResolutionKind,
     Selection, training,
 };
+pub use plane::{ConflictPlane, conflict_plane};
 pub use table::Table;
 
 /// The library types a [`Cleaning`] and an [`Audit`] hold.

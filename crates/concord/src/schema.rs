@@ -29,7 +29,7 @@ pub const CONFLICT_VERSION: u32 = 1;
 
 /// The version of `concord audit`'s `audit.json` (its document is built by the CLI from
 /// this module's types: [`Pair`], [`Channel`], [`Bin`], [`Reason`], [`Stats`]).
-pub const AUDIT_VERSION: u32 = 1;
+pub const AUDIT_VERSION: u32 = 2;
 
 /// `report.json`: what one cleaning found and changed, and the parameters that reproduce it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
