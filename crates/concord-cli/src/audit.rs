@@ -29,8 +29,8 @@
 //! | `histograms.svg` | per option class (the 12 largest), the histogram of its actions with the label it would get (only when there are classes) |
 //!
 //! The state plane is the two state columns; with a single state column it is that column
-//! against the panel's action column; with more, a plane built from how the conflicting rows
-//! move (across: where their motions differ most; up: their mean motion; see [`StatePlane`]).
+//! against the panel's action column; with more, `concord::conflict_plane`'s plane (across:
+//! where two rows that conflict move apart; up: the conflicting rows' mean motion).
 //! `plot_axes` in the JSON names the axes (and gives a projection's weights). A figure
 //! draws at most [`MAX_POINTS_PER_FIGURE`] points (one row in `k` beyond that, said in each
 //! panel's title); the JSON has every row.
@@ -410,7 +410,7 @@ impl StatePlane {
                 format!("The plots show the state plane: {x} across, {y} up.")
             }
             (Self::Projection { .. }, Some(y)) => format!(
-                "The states have {} columns, so the plots show a plane built from how the conflicting rows move (each state column min-max normalised to [0, 1], each row weighted by the square of its largest conflict): across, the direction in which their motions differ most, where two options part ({x}); up, their mean motion without that direction ({y}). The labels name the largest weights; audit.json has all of them (plot_axes.weights).",
+                "The states have {} columns, so the plots show a plane built from how two rows that conflict move apart (each state column min-max normalised to [0, 1]; a row's motion over its next ten steps less that of the row it conflicts with most, weighted by the square of the conflict): across, where two options part ({x}); up, the conflicting rows' mean motion without that direction ({y}). The labels name the largest weights; audit.json has all of them (plot_axes.weights).",
                 data.state_dim()
             ),
         }

@@ -2,15 +2,17 @@
 //!
 //! Plots of states with more than two columns need two directions. The first two columns
 //! need not see a conflict at all (it may lie in the fifth and sixth), and the directions in
-//! which the states merely spread (a context that differs per episode, an object's
-//! position) need not either. What shows a conflict is how the conflicting rows *move*:
-//! two options part where their motions differ. So the plane is built from every row's
-//! motion (the change of its min-max normalised state to its trajectory's next step),
-//! weighted by the square of the row's largest conflict (the strongest conflicts decide):
-//! **across** is the leading principal axis of those motions (where they differ most),
-//! **along** their mean motion without its part across (the way both options go). Without
-//! any next step (one-row trajectories) it is the states' two leading principal axes under
-//! the same weights.
+//! which the states merely spread or move (a context that differs per episode, joints that
+//! go to each scene's own goal) need not either. What shows a conflict is how two rows that
+//! conflict *move apart*: the plane is built from every row's motion (the change of its
+//! min-max normalised state over its trajectory's next ten steps: sensor noise in a column
+//! does not grow with the steps, a demonstrator's motion does) less the motion of the row it
+//! conflicts with most (the pair sits at about the same state, so what both share cancels),
+//! each row weighted by the square of its largest conflict (the strongest conflicts decide).
+//! **Across** is the leading axis of those differences (where two options part); **along**
+//! is the conflicting rows' mean motion without its part across (the way both go). Without
+//! any motion (one-row trajectories) it is the states' two leading principal axes under the
+//! same weights.
 //!
 //! ```
 //! use concord::{ConflictReport, Dataset, Matrix, conflict_plane};
@@ -100,17 +102,20 @@ pub fn conflict_plane(data: &Dataset, conflicts: &ConflictReport) -> Result<Conf
         )));
     }
     let normaliser = Normaliser::fit(data.states())?;
-    let weight: Vec<f64> = (0..data.len())
+    // Per row, its largest conflict (squared: the strongest conflicts decide) and the row
+    // it has it with.
+    let (weight, partner): (Vec<f64>, Vec<Option<usize>>) = (0..data.len())
         .map(|r| {
-            let c = conflicts
+            let strongest = conflicts
                 .dimensions
                 .iter()
-                .map(|d| d.point_max[r])
-                .fold(0.0, f64::max);
-            c * c
+                .max_by(|a, b| a.point_max[r].total_cmp(&b.point_max[r]));
+            strongest.map_or((0.0, None), |d| {
+                (d.point_max[r].powi(2), d.point_partner[r])
+            })
         })
-        .collect();
-    let [across, along] = conflict_axes(data, &normaliser, &weight)?;
+        .unzip();
+    let [across, along] = conflict_axes(data, &normaliser, &weight, &partner)?;
     Ok(ConflictPlane {
         across,
         along,
@@ -131,37 +136,59 @@ fn normalised<'a>(
         .map(|(j, &v)| normaliser.forward(j, v))
 }
 
+/// Steps over which a row's motion is taken: sensor noise in a state column changes it by
+/// about the same whatever the steps, a demonstrator's motion by ten times one step's, so
+/// noisy columns (an object's jittering pose) do not outweigh where the options go.
+const MOTION_STEPS: usize = 10;
+
 /// Across and along (see [`ConflictPlane`]), each a unit vector whose largest component is
-/// positive (so the axes do not flip between runs).
+/// positive (so the axes do not flip between runs). `partner`: per row, the row it
+/// conflicts with most.
 fn conflict_axes(
     data: &Dataset,
     normaliser: &Normaliser,
     weight: &[f64],
+    partner: &[Option<usize>],
 ) -> Result<[Vec<f64>; 2], Error> {
     let states = data.states();
     let d = states.cols();
     let row = |r: usize| -> Vec<f64> { normalised(states, normaliser, r).collect() };
-    // Each row's motion: the change to its trajectory's next step.
-    let mut motions: Vec<(usize, Vec<f64>)> = Vec::new();
+    // Each row's motion: the change to its trajectory's state `MOTION_STEPS` steps on (or
+    // its last); none for a trajectory's last row.
+    let mut motion: Vec<Option<Vec<f64>>> = vec![None; data.len()];
     for (_, mut rows) in data.trajectory_rows() {
         rows.sort_by_key(|&r| (data.step()[r], r));
-        for w in rows.windows(2) {
-            let (now, next) = (row(w[0]), row(w[1]));
-            motions.push((w[0], next.iter().zip(&now).map(|(b, a)| b - a).collect()));
+        for (i, &r) in rows.iter().enumerate().take(rows.len().saturating_sub(1)) {
+            let (now, later) = (row(r), row(rows[(i + MOTION_STEPS).min(rows.len() - 1)]));
+            motion[r] = Some(later.iter().zip(&now).map(|(b, a)| b - a).collect());
         }
     }
-    if motions.is_empty() {
+    // How each row's motion differs from its partner's: the two sit at about the same
+    // state, so what they share (the region's flow, a layout's other joints) cancels and
+    // what is left is where the two options part.
+    let parting: Vec<(usize, Vec<f64>)> = (0..data.len())
+        .filter_map(|r| {
+            let (mine, theirs) = (motion[r].as_ref()?, motion[partner[r]?].as_ref()?);
+            Some((r, mine.iter().zip(theirs).map(|(a, b)| a - b).collect()))
+        })
+        .collect();
+    if parting.is_empty() {
         let points: Vec<(usize, Vec<f64>)> = (0..data.len()).map(|r| (r, row(r))).collect();
-        let (axes, _) = leading_axes(&points, weight, d)?;
-        return Ok(axes);
+        let mean = weighted_mean(&points, weight, d);
+        return leading_axes(&points, weight, Some(&mean));
     }
-    let ([across, second], mean) = leading_axes(&motions, weight, d)?;
-    // Along: the mean motion without its part across (the second axis of the motions when
-    // the mean motion is across, or nothing moves on the whole).
+    let [across, second] = leading_axes(&parting, weight, None)?;
+    // Along: the conflicting rows' mean motion without its part across (the second parting
+    // axis when that mean is across, or nothing moves on the whole).
+    let moving: Vec<(usize, Vec<f64>)> = (0..data.len())
+        .filter_map(|r| Some((r, motion[r].clone()?)))
+        .collect();
+    let mean = weighted_mean(&moving, weight, d);
     let dot: f64 = mean.iter().zip(&across).map(|(m, a)| m * a).sum();
     let along: Vec<f64> = mean.iter().zip(&across).map(|(m, a)| m - dot * a).collect();
     let length = along.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let along = if length > 1e-12 * mean.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300) {
+    let scale = mean.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let along = if length > 1e-9 * scale && length > 0.0 {
         signed(along.iter().map(|v| v / length).collect())
     } else {
         second
@@ -169,43 +196,57 @@ fn conflict_axes(
     Ok([across, along])
 }
 
-/// The two leading principal axes of `points` (row, vector) weighted by their rows'
-/// `weight` (all alike when every weight is 0), signed as [`signed`] says, and the points'
-/// weighted mean.
+/// The weights of `points` (row, vector) by their rows' `weight`, summing to 1 (all alike
+/// when every weight is 0).
+fn normalised_weights(points: &[(usize, Vec<f64>)], weight: &[f64]) -> Vec<f64> {
+    let total: f64 = points.iter().map(|(r, _)| weight[*r]).sum();
+    points
+        .iter()
+        .map(|(r, _)| {
+            if total > 0.0 {
+                weight[*r] / total
+            } else {
+                1.0 / points.len() as f64
+            }
+        })
+        .collect()
+}
+
+/// The weighted mean of `points` ([`normalised_weights`]).
+fn weighted_mean(points: &[(usize, Vec<f64>)], weight: &[f64], d: usize) -> Vec<f64> {
+    let mut mean = vec![0.0; d];
+    for ((_, p), w) in points.iter().zip(normalised_weights(points, weight)) {
+        mean.iter_mut().zip(p).for_each(|(m, v)| *m += w * v);
+    }
+    mean
+}
+
+/// The two leading eigenvectors of the weighted second moment of `points` about `centre`
+/// (about 0 when `None`), signed as [`signed`] says.
 fn leading_axes(
     points: &[(usize, Vec<f64>)],
     weight: &[f64],
-    d: usize,
-) -> Result<([Vec<f64>; 2], Vec<f64>), Error> {
-    let total: f64 = points.iter().map(|(r, _)| weight[*r]).sum();
-    let weight_of = |r: usize| {
-        if total > 0.0 {
-            weight[r] / total
-        } else {
-            1.0 / points.len() as f64
-        }
-    };
-    let mut mean = vec![0.0; d];
-    for (r, p) in points {
-        mean.iter_mut()
-            .zip(p)
-            .for_each(|(m, v)| *m += weight_of(*r) * v);
-    }
-    let mut covariance = faer::Mat::<f64>::zeros(d, d);
-    for (r, p) in points {
-        let w = weight_of(*r);
+    centre: Option<&[f64]>,
+) -> Result<[Vec<f64>; 2], Error> {
+    let d = points[0].1.len();
+    let mut moment = faer::Mat::<f64>::zeros(d, d);
+    let mut x = vec![0.0; d];
+    for ((_, p), w) in points.iter().zip(normalised_weights(points, weight)) {
+        x.iter_mut().enumerate().for_each(|(i, v)| {
+            *v = p[i] - centre.map_or(0.0, |c| c[i]);
+        });
         for i in 0..d {
             for j in 0..=i {
-                covariance[(i, j)] += w * (p[i] - mean[i]) * (p[j] - mean[j]);
+                moment[(i, j)] += w * x[i] * x[j];
             }
         }
     }
-    let eigen = covariance
+    let eigen = moment
         .self_adjoint_eigen(faer::Side::Lower)
         .map_err(|e| Error::Unsupported(format!("the conflict plane's eigenvectors: {e:?}")))?;
     // Eigenvalues come in nondecreasing order: the leading axes are the last columns.
     let axis = |c: usize| signed((0..d).map(|i| eigen.U()[(i, c)]).collect());
-    Ok(([axis(d - 1), axis(d - 2)], mean))
+    Ok([axis(d - 1), axis(d - 2)])
 }
 
 /// `v`, or `-v` when its largest component (by magnitude) is negative.
@@ -227,10 +268,11 @@ mod tests {
     use proptest::prelude::*;
 
     /// Demonstrations up a corridor that pass an obstacle on the left or the right, in five
-    /// state columns: a clock and a joint that both branches move alike first (so the
-    /// first two columns draw the two branches on top of each other), then the lateral and
-    /// forward positions, then a context that differs per trajectory. Trajectory `t` goes
-    /// left when `t` is even.
+    /// state columns: a clock and a joint that both branches move alike, each towards its
+    /// scene's own goal (so the first two columns draw the two branches on top of each
+    /// other, and the joint's motions differ most between scenes), then the lateral and
+    /// forward positions, then a context that differs per trajectory and jitters every
+    /// frame (sensor noise). Trajectory `t` goes left when `t` is even; scene `t / 2 % 2`.
     pub(crate) fn hidden_fork() -> Dataset {
         let (mut states, mut actions, mut trajectory) = (Vec::new(), Vec::new(), Vec::new());
         for t in 0..20u32 {
@@ -243,7 +285,11 @@ mod tests {
                     0.0
                 };
                 let clock = f64::from(k) / 50.0;
-                states.extend_from_slice(&[clock, 0.4 * clock, x, y, 0.01 * f64::from(t)]);
+                let goal = if (t / 2).is_multiple_of(2) { 0.1 } else { 0.9 };
+                let joint = goal * (1.0 - (-f64::from(k) / 10.0).exp());
+                let jitter = ((t * 131 + k * 7919) % 97) as f64 / 97.0;
+                let context = 0.01 * f64::from(t) + 0.05 * jitter;
+                states.extend_from_slice(&[clock, joint, x, y, context]);
                 actions.extend_from_slice(&[lateral, 0.8]);
                 trajectory.push(t);
                 x += 0.02 * lateral;
@@ -313,14 +359,11 @@ mod tests {
             left.len(),
             right.len()
         );
-        // Across is the lateral column; along, the forward motion (with the clock and the
-        // joint that move with it); the context, which never moves, is on neither.
+        // Across is the lateral column, not the joint whose motions differ most between
+        // scenes nor the jittering context; along, the forward motion with the clock.
         assert!(across[2] > 0.9, "{across:?}");
+        assert!(across[1].abs() < 0.2 && across[4].abs() < 0.2, "{across:?}");
         assert!(up[3] > 0.5 && up[0] > 0.1, "{up:?}");
-        assert!(
-            across[4].abs() < 1e-9 && up[4].abs() < 1e-9,
-            "{across:?} {up:?}"
-        );
     }
 
     proptest! {
