@@ -287,7 +287,7 @@ mod tests {
                 let clock = f64::from(k) / 50.0;
                 let goal = if (t / 2).is_multiple_of(2) { 0.1 } else { 0.9 };
                 let joint = goal * (1.0 - (-f64::from(k) / 10.0).exp());
-                let jitter = ((t * 131 + k * 7919) % 97) as f64 / 97.0;
+                let jitter = f64::from((t * 131 + k * 7919) % 97) / 97.0;
                 let context = 0.01 * f64::from(t) + 0.05 * jitter;
                 states.extend_from_slice(&[clock, joint, x, y, context]);
                 actions.extend_from_slice(&[lateral, 0.8]);
