@@ -41,6 +41,7 @@ __all__ = [
     "IterativeCleaner",
     "Report",
     "clean",
+    "conflict_plane",
     "find_conflicts",
     "pairwise_conflicts",
     "read",
@@ -320,6 +321,50 @@ def pairwise_conflicts(
     layout = Layout(data, states, actions, episode, step, group)
     params = json.dumps({"sigma": sigma, "top_k": top_k, "joint": joint, "pruned": pruned})
     return json.loads(_concord.pairwise_conflicts(layout.arrays(data), params, progress=_progress(progress)))
+
+
+def conflict_plane(
+    data,
+    *,
+    states=None,
+    actions=None,
+    episode=None,
+    step=None,
+    group=None,
+    sigma: float = 0.1,
+    pruned: float | None = None,
+    progress: Progress | bool | None = None,
+):
+    """Two directions to plot wide states on that show their conflicts (the plane of
+    ``concord audit``'s plots).
+
+    The first two state columns need not see a conflict at all. This plane is built from how
+    two rows that conflict (the Conflict Value Algorithm with ``sigma``, ``pruned`` as for
+    :func:`pairwise_conflicts`) move apart: each row's motion over its episode's next ten
+    steps less that of the row it conflicts with most, weighted by the square of the
+    conflict. ``across`` is where two options part; ``along`` is the conflicting rows' mean
+    motion without that direction.
+
+    Returns ``(coordinates, axes)``: ``coordinates`` is a table of the input's kind with
+    ``row`` (0-based position), ``across`` and ``along`` per input row, in input order;
+    ``axes`` is ``{"across": {column: weight}, "along": {column: weight}}`` over the state
+    columns min-max normalised to [0, 1] (a row's coordinate is the weighted sum). Needs at
+    least two state columns.
+    """
+    layout = Layout(data, states, actions, episode, step, group)
+    params = json.dumps({"sigma": sigma, "pruned": pruned})
+    result = _concord.conflict_plane(layout.arrays(data), params, progress=_progress(progress))
+    names = result["state_names"]
+    axes = {
+        "across": dict(zip(names, result["across_weights"])),
+        "along": dict(zip(names, result["along_weights"])),
+    }
+    table = {
+        "row": np.asarray(result["row"], dtype=np.int64),
+        "across": result["across"],
+        "along": result["along"],
+    }
+    return frame(table, layout.kind), axes
 
 
 def clean(

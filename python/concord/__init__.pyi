@@ -100,6 +100,19 @@ def pairwise_conflicts(
     progress: Progress | bool | None = ...,
 ) -> dict[str, Any]: ...
 
+def conflict_plane(
+    data: Table,
+    *,
+    states: Columns = ...,
+    actions: Columns = ...,
+    episode: Role = ...,
+    step: Role = ...,
+    group: Role = ...,
+    sigma: float = ...,
+    pruned: float | None = ...,
+    progress: Progress | bool | None = ...,
+) -> tuple[Table, dict[str, dict[str, float]]]: ...
+
 class IterativeCleaner:
     def __init__(
         self,

@@ -415,6 +415,41 @@ fn pairwise_conflicts<'py>(
     .map_err(to_py)
 }
 
+/// A plane that shows the conflicts of wide states (`concord::conflict_plane`), over the
+/// pairwise conflicts of `params_json` (`ConflictParams`): each axis' weights and every
+/// row's coordinates.
+#[pyfunction]
+#[pyo3(signature = (columns, params_json, progress=None))]
+fn conflict_plane<'py>(
+    py: Python<'py>,
+    columns: Arrays<'py>,
+    params_json: &str,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let params: ConflictParams =
+        serde_json::from_str(params_json).map_err(|e| input_error(format!("settings: {e}")))?;
+    let settings = params.check().map_err(|e| to_py(e.into()))?;
+    let table = columns.table(Vec::new())?;
+    let progress = sink(progress);
+    let (data, plane, (across, along)) = py
+        .detach(|| {
+            let data = table.into_dataset()?;
+            let report = concord::find_pairwise_conflicts(&data, &settings, progress.as_ref())?;
+            let plane = concord::conflict_plane(&data, &report)?;
+            let coordinates = plane.project(&data)?;
+            Ok((data, plane, coordinates))
+        })
+        .map_err(to_py)?;
+    let out = PyDict::new(py);
+    out.set_item("row", row_ids(py, &data))?;
+    out.set_item("state_names", data.state_names().to_vec())?;
+    out.set_item("across_weights", plane.across.clone())?;
+    out.set_item("along_weights", plane.along.clone())?;
+    out.set_item("across", PyArray1::from_vec(py, across))?;
+    out.set_item("along", PyArray1::from_vec(py, along))?;
+    Ok(out)
+}
+
 /// An interactive session: one pass over the aggregate after every added episode.
 #[pyclass(module = "concord._concord")]
 struct Session {
@@ -493,6 +528,7 @@ fn _concord(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(roles, m)?)?;
     m.add_function(wrap_pyfunction!(clean, m)?)?;
     m.add_function(wrap_pyfunction!(pairwise_conflicts, m)?)?;
+    m.add_function(wrap_pyfunction!(conflict_plane, m)?)?;
     m.add_function(wrap_pyfunction!(default_params, m)?)?;
     m.add_class::<Session>()?;
     Ok(())

@@ -351,3 +351,33 @@ def test_pairwise_conflicts_equal_the_clis_conflict_json(obstacle):
     for a, b in zip(mine["dimensions"] + [mine["joint"]], theirs["dimensions"] + [theirs["joint"]]):
         for key in ("name", "matrix_mean", "point_max", "point_partner", "point_mean", "top_pairs"):
             assert a[key] == b[key], key
+
+
+def test_conflict_plane_draws_wide_states_across_the_conflict(obstacle):
+    # Two more state columns in front, a clock and the episode's context: the first two
+    # columns no longer see the lateral conflict; the plane does.
+    wide = obstacle.assign(clock=obstacle["step"] / 100.0, context=0.01 * obstacle["trajectory"])
+    states = ["clock", "context", "x", "y"]
+    coordinates, axes = concord.conflict_plane(wide, states=states, actions=["a_x", "a_y"], progress=False)
+    assert list(coordinates.columns) == ["row", "across", "along"]
+    assert (coordinates["row"].to_numpy() == np.arange(len(wide))).all()
+    # The state columns in the table's order, as every result has them.
+    states = list(axes["across"])
+    assert sorted(states) == ["clock", "context", "x", "y"] and list(axes["along"]) == states
+    assert axes["across"]["x"] > 0.9, axes
+    assert abs(axes["across"]["context"]) < 1e-9, axes
+    for axis in ("across", "along"):
+        assert abs(sum(w * w for w in axes[axis].values()) - 1.0) < 1e-9
+    # A row's coordinate is the weighted sum of its min-max normalised states.
+    low, high = wide[states].min(), wide[states].max()
+    unit = ((wide[states] - low) / (high - low)).to_numpy()
+    expected = unit @ np.array([axes["across"][c] for c in states])
+    assert np.allclose(coordinates["across"].to_numpy(), expected, atol=1e-12)
+    # Where the two sides have parted, they sit apart across.
+    parted = wide["y"].between(0.55, 0.7)
+    left = wide["trajectory"].map(wide.groupby("trajectory")["a_x"].min() < -0.5)
+    sides = coordinates["across"][parted & left], coordinates["across"][parted & ~left]
+    assert len(sides[0]) > 0 and len(sides[1]) > 0
+    assert abs(sides[0].mean() - sides[1].mean()) > 0.1
+    with pytest.raises(concord.InputError):
+        concord.conflict_plane(wide, states=["x"], actions=["a_x", "a_y"], progress=False)
