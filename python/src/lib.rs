@@ -392,6 +392,13 @@ fn clean<'py>(
     cleaning_dict(py, &cleaning)
 }
 
+/// `ConflictParams` from the Python layer's JSON, checked.
+fn conflict_settings(params_json: &str) -> PyResult<concord::ConflictSettings> {
+    let params: ConflictParams =
+        serde_json::from_str(params_json).map_err(|e| input_error(format!("settings: {e}")))?;
+    params.check().map_err(|e| to_py(e.into()))
+}
+
 /// The pairwise Conflict Value Algorithm: the `concord conflict --json` numbers.
 #[pyfunction]
 #[pyo3(signature = (columns, params_json, progress=None))]
@@ -401,9 +408,7 @@ fn pairwise_conflicts<'py>(
     params_json: &str,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
-    let params: ConflictParams =
-        serde_json::from_str(params_json).map_err(|e| input_error(format!("settings: {e}")))?;
-    let settings = params.check().map_err(|e| to_py(e.into()))?;
+    let settings = conflict_settings(params_json)?;
     let table = columns.table(Vec::new())?;
     let progress = sink(progress);
     py.detach(|| {
@@ -426,9 +431,7 @@ fn conflict_plane<'py>(
     params_json: &str,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params: ConflictParams =
-        serde_json::from_str(params_json).map_err(|e| input_error(format!("settings: {e}")))?;
-    let settings = params.check().map_err(|e| to_py(e.into()))?;
+    let settings = conflict_settings(params_json)?;
     let table = columns.table(Vec::new())?;
     let progress = sink(progress);
     let (data, plane, (across, along)) = py
