@@ -336,7 +336,7 @@ def conflict_plane(
     progress: Progress | bool | None = None,
 ):
     """Two directions to plot wide states on that show their conflicts (the plane of
-    ``concord audit``'s plots).
+    ``concord audit``'s plots for more than two state columns).
 
     The first two state columns need not see a conflict at all. This plane is built from how
     two rows that conflict (the Conflict Value Algorithm with ``sigma``, ``pruned`` as for

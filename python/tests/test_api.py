@@ -361,9 +361,9 @@ def test_conflict_plane_draws_wide_states_across_the_conflict(obstacle):
     coordinates, axes = concord.conflict_plane(wide, states=states, actions=["a_x", "a_y"], progress=False)
     assert list(coordinates.columns) == ["row", "across", "along"]
     assert (coordinates["row"].to_numpy() == np.arange(len(wide))).all()
-    # The state columns in the table's order, as every result has them.
-    states = list(axes["across"])
-    assert sorted(states) == ["clock", "context", "x", "y"] and list(axes["along"]) == states
+    # The state columns in the table's order (as every result has them), not the argument's.
+    states = ["x", "y", "clock", "context"]
+    assert list(axes["across"]) == states and list(axes["along"]) == states
     assert axes["across"]["x"] > 0.9, axes
     assert abs(axes["across"]["context"]) < 1e-9, axes
     for axis in ("across", "along"):

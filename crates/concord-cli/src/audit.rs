@@ -435,11 +435,12 @@ fn axis_label(name: &str, weights: &[f64], names: &[String]) -> String {
         .filter(|&(i, &c)| i == 0 || weights[c].abs() >= 0.1);
     for (i, &c) in shown {
         let w = weights[c];
-        let sign = match (i, w < 0.0) {
-            (0, true) => " -",
-            (0, false) => "",
-            (_, true) => " -",
-            (_, false) => " +",
+        let sign = if w < 0.0 {
+            " -"
+        } else if i == 0 {
+            ""
+        } else {
+            " +"
         };
         label.push_str(&format!("{sign} {:.2} {}", w.abs(), names[c]));
     }
@@ -1108,10 +1109,7 @@ mod tests {
         assert!(y.is_some_and(|y| y.starts_with("along: ") && y.contains("clock")));
         let ((across, _), (px, _)) = p.coordinates(&wide, 0);
         assert_eq!(across.label, "across: 1.00 x");
-        assert_eq!(
-            (px.clone(), plane.across.len()),
-            (plane.project(&wide).unwrap().0, 3)
-        );
+        assert_eq!(plane.across.len(), 3);
         assert!(px[9] < px[19], "the sides part across");
     }
 

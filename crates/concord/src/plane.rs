@@ -11,8 +11,9 @@
 //! each row weighted by the square of its largest conflict (the strongest conflicts decide).
 //! **Across** is the leading axis of those differences (where two options part); **along**
 //! is the conflicting rows' mean motion without its part across (the way both go). Without
-//! any motion (one-row trajectories) it is the states' two leading principal axes under the
-//! same weights.
+//! a conflicting row that moves (one-row trajectories, or no conflict at all) it is the
+//! states' two leading principal axes under the same weights (all rows alike when nothing
+//! conflicts).
 //!
 //! ```
 //! use concord::{ConflictReport, Dataset, Matrix, conflict_plane};
@@ -91,28 +92,31 @@ pub fn conflict_plane(data: &Dataset, conflicts: &ConflictReport) -> Result<Conf
             "a plane of states needs at least two state columns".into(),
         ));
     }
-    if conflicts
-        .dimensions
-        .iter()
-        .any(|d| d.point_max.len() != data.len())
-    {
+    let n = data.len();
+    let foreign = |d: &concord_conflict::DimensionConflict| {
+        d.point_max.len() != n
+            || d.point_partner.len() != n
+            || d.point_partner.iter().flatten().any(|&p| p >= n)
+    };
+    if conflicts.dimensions.iter().any(foreign) {
         return Err(Error::Unsupported(format!(
-            "the conflict report is of another dataset than the {} rows given",
-            data.len()
+            "the conflict report is of another dataset than the {n} rows given"
         )));
     }
     let normaliser = Normaliser::fit(data.states())?;
     // Per row, its largest conflict (squared: the strongest conflicts decide) and the row
-    // it has it with.
-    let (weight, partner): (Vec<f64>, Vec<Option<usize>>) = (0..data.len())
+    // it has it with (none without a conflict: a partner at conflict 0 is merely the
+    // lowest row).
+    let (weight, partner): (Vec<f64>, Vec<Option<usize>>) = (0..n)
         .map(|r| {
             let strongest = conflicts
                 .dimensions
                 .iter()
                 .max_by(|a, b| a.point_max[r].total_cmp(&b.point_max[r]));
-            strongest.map_or((0.0, None), |d| {
-                (d.point_max[r].powi(2), d.point_partner[r])
-            })
+            match strongest {
+                Some(d) if d.point_max[r] > 0.0 => (d.point_max[r].powi(2), d.point_partner[r]),
+                _ => (0.0, None),
+            }
         })
         .unzip();
     let [across, along] = conflict_axes(data, &normaliser, &weight, &partner)?;
@@ -169,6 +173,7 @@ fn conflict_axes(
     let parting: Vec<(usize, Vec<f64>)> = (0..data.len())
         .filter_map(|r| {
             let (mine, theirs) = (motion[r].as_ref()?, motion[partner[r]?].as_ref()?);
+            // (Rows without a conflict have no partner.)
             Some((r, mine.iter().zip(theirs).map(|(a, b)| a - b).collect()))
         })
         .collect();
@@ -179,16 +184,23 @@ fn conflict_axes(
     }
     let [across, second] = leading_axes(&parting, weight, None)?;
     // Along: the conflicting rows' mean motion without its part across (the second parting
-    // axis when that mean is across, or nothing moves on the whole).
-    let moving: Vec<(usize, Vec<f64>)> = (0..data.len())
-        .filter_map(|r| Some((r, motion[r].clone()?)))
+    // axis when that mean is (nearly) across, or nothing moves on the whole).
+    let moving: Vec<(usize, &[f64])> = (0..data.len())
+        .filter_map(|r| Some((r, motion[r].as_deref()?)))
         .collect();
     let mean = weighted_mean(&moving, weight, d);
-    let dot: f64 = mean.iter().zip(&across).map(|(m, a)| m * a).sum();
-    let along: Vec<f64> = mean.iter().zip(&across).map(|(m, a)| m - dot * a).collect();
-    let length = along.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let scale = mean.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let along = if length > 1e-9 * scale && length > 0.0 {
+    let scale = norm(&mean);
+    let mut along = mean;
+    // Twice: one pass leaves rounding of the order of the removed part.
+    for _ in 0..2 {
+        let dot: f64 = along.iter().zip(&across).map(|(m, a)| m * a).sum();
+        along
+            .iter_mut()
+            .zip(&across)
+            .for_each(|(m, a)| *m -= dot * a);
+    }
+    let length = norm(&along);
+    let along = if length > 1e-6 * scale && length > 0.0 {
         signed(along.iter().map(|v| v / length).collect())
     } else {
         second
@@ -198,7 +210,7 @@ fn conflict_axes(
 
 /// The weights of `points` (row, vector) by their rows' `weight`, summing to 1 (all alike
 /// when every weight is 0).
-fn normalised_weights(points: &[(usize, Vec<f64>)], weight: &[f64]) -> Vec<f64> {
+fn normalised_weights<P>(points: &[(usize, P)], weight: &[f64]) -> Vec<f64> {
     let total: f64 = points.iter().map(|(r, _)| weight[*r]).sum();
     points
         .iter()
@@ -213,10 +225,12 @@ fn normalised_weights(points: &[(usize, Vec<f64>)], weight: &[f64]) -> Vec<f64> 
 }
 
 /// The weighted mean of `points` ([`normalised_weights`]).
-fn weighted_mean(points: &[(usize, Vec<f64>)], weight: &[f64], d: usize) -> Vec<f64> {
+fn weighted_mean<P: AsRef<[f64]>>(points: &[(usize, P)], weight: &[f64], d: usize) -> Vec<f64> {
     let mut mean = vec![0.0; d];
     for ((_, p), w) in points.iter().zip(normalised_weights(points, weight)) {
-        mean.iter_mut().zip(p).for_each(|(m, v)| *m += w * v);
+        mean.iter_mut()
+            .zip(p.as_ref())
+            .for_each(|(m, v)| *m += w * v);
     }
     mean
 }
@@ -241,25 +255,49 @@ fn leading_axes(
             }
         }
     }
-    let eigen = moment
-        .self_adjoint_eigen(faer::Side::Lower)
-        .map_err(|e| Error::Unsupported(format!("the conflict plane's eigenvectors: {e:?}")))?;
+    for i in 0..d {
+        for j in 0..i {
+            moment[(j, i)] = moment[(i, j)];
+        }
+    }
+    // Sequential (`Par::Seq`): faer's parallel reduction for wide matrices would make the
+    // axes depend on the number of threads.
+    let mut values = faer::diag::Diag::<f64>::zeros(d);
+    let mut vectors = faer::Mat::<f64>::zeros(d, d);
+    let par = faer::Par::Seq;
+    let compute = faer::linalg::evd::ComputeEigenvectors::Yes;
+    let mut buffer = faer::dyn_stack::MemBuffer::new(
+        faer::linalg::evd::self_adjoint_evd_scratch::<f64>(d, compute, par, Default::default()),
+    );
+    faer::linalg::evd::self_adjoint_evd(
+        moment.as_ref(),
+        values.as_mut(),
+        Some(vectors.as_mut()),
+        par,
+        faer::dyn_stack::MemStack::new(&mut buffer),
+        Default::default(),
+    )
+    .map_err(|e| Error::Unsupported(format!("the conflict plane's eigenvectors: {e:?}")))?;
     // Eigenvalues come in nondecreasing order: the leading axes are the last columns.
-    let axis = |c: usize| signed((0..d).map(|i| eigen.U()[(i, c)]).collect());
+    let axis = |c: usize| signed((0..d).map(|i| vectors[(i, c)]).collect());
     Ok([axis(d - 1), axis(d - 2)])
 }
 
-/// `v`, or `-v` when its largest component (by magnitude) is negative.
+/// `v`, or `-v` when its largest component (by magnitude; the first of equals) is negative.
 fn signed(mut v: Vec<f64>) -> Vec<f64> {
-    let largest = v
-        .iter()
-        .copied()
-        .max_by(|a, b| a.abs().total_cmp(&b.abs()))
-        .unwrap_or(0.0);
+    let largest = v.iter().copied().fold(
+        0.0,
+        |best: f64, x| if x.abs() > best.abs() { x } else { best },
+    );
     if largest < 0.0 {
         v.iter_mut().for_each(|x| *x = -*x);
     }
     v
+}
+
+/// The Euclidean length of `v`.
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 #[cfg(test)]
@@ -273,7 +311,7 @@ mod tests {
     /// other, and the joint's motions differ most between scenes), then the lateral and
     /// forward positions, then a context that differs per trajectory and jitters every
     /// frame (sensor noise). Trajectory `t` goes left when `t` is even; scene `t / 2 % 2`.
-    pub(crate) fn hidden_fork() -> Dataset {
+    fn hidden_fork() -> Dataset {
         let (mut states, mut actions, mut trajectory) = (Vec::new(), Vec::new(), Vec::new());
         for t in 0..20u32 {
             let side = if t.is_multiple_of(2) { -1.0 } else { 1.0 };
@@ -364,6 +402,54 @@ mod tests {
         assert!(across[2] > 0.9, "{across:?}");
         assert!(across[1].abs() < 0.2 && across[4].abs() < 0.2, "{across:?}");
         assert!(up[3] > 0.5 && up[0] > 0.1, "{up:?}");
+    }
+
+    #[test]
+    fn without_conflicts_it_is_the_states_leading_axis_and_another_datasets_report_is_refused() {
+        let data = hidden_fork();
+        let config = concord_conflict::ConflictConfig::default();
+        // Everyone does the same: no row conflicts, every row's partner is arbitrary.
+        let same = Dataset::builder(
+            data.states().clone(),
+            Matrix::new(data.len(), 2, vec![0.5; 2 * data.len()]).unwrap(),
+        )
+        .trajectory(data.trajectory().to_vec())
+        .build()
+        .unwrap();
+        let none = concord_conflict::conflict_report(&same, &config, &crate::Silent).unwrap();
+        assert!(none.dimensions.iter().all(|d| d.max() == 0.0));
+        let plane = conflict_plane(&same, &none).unwrap();
+        // Then across is the normalised states' leading principal axis: an eigenvector of
+        // their covariance whose variance is at least any one column's.
+        let unit = Normaliser::fit(same.states())
+            .and_then(|n| n.apply(same.states()))
+            .unwrap();
+        let (rows, d) = (unit.rows(), unit.cols());
+        let mean: Vec<f64> = (0..d)
+            .map(|j| unit.column(j).sum::<f64>() / rows as f64)
+            .collect();
+        let cov = |i: usize, j: usize| {
+            (0..rows)
+                .map(|r| (unit.get(r, i) - mean[i]) * (unit.get(r, j) - mean[j]))
+                .sum::<f64>()
+                / rows as f64
+        };
+        let v = &plane.across;
+        let cv: Vec<f64> = (0..d)
+            .map(|i| (0..d).map(|j| cov(i, j) * v[j]).sum())
+            .collect();
+        let variance: f64 = cv.iter().zip(v).map(|(a, b)| a * b).sum();
+        for i in 0..d {
+            assert!((cv[i] - variance * v[i]).abs() < 1e-9, "{cv:?} {v:?}");
+            assert!(variance >= cov(i, i) - 1e-12, "column {i}");
+        }
+
+        let conflicts = concord_conflict::conflict_report(&data, &config, &crate::Silent).unwrap();
+        let half = data
+            .select_rows(&(0..data.len() / 2).collect::<Vec<_>>())
+            .unwrap();
+        let err = conflict_plane(&half, &conflicts).unwrap_err();
+        assert!(err.to_string().contains("another dataset"), "{err}");
     }
 
     proptest! {
