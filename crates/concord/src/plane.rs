@@ -452,6 +452,23 @@ mod tests {
         assert!(err.to_string().contains("another dataset"), "{err}");
     }
 
+    #[test]
+    fn trajectories_of_one_row_still_give_a_plane() {
+        let data = hidden_fork();
+        let alone = Dataset::builder(data.states().clone(), data.actions().clone())
+            .trajectory((0..data.len() as u32).collect())
+            .build()
+            .unwrap();
+        let config = concord_conflict::ConflictConfig::default();
+        let conflicts = concord_conflict::conflict_report(&alone, &config, &crate::Silent).unwrap();
+        let plane = conflict_plane(&alone, &conflicts).unwrap();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        assert!((dot(&plane.across, &plane.across) - 1.0).abs() < 1e-9);
+        assert!(dot(&plane.across, &plane.along).abs() < 1e-9);
+        let (x, _) = plane.project(&alone).unwrap();
+        assert!(x.iter().all(|v| v.is_finite()));
+    }
+
     proptest! {
         /// Whatever the data: two unit, orthogonal axes, one weight per state column, and
         /// one coordinate per row.
