@@ -120,8 +120,8 @@ struct Audit<'a> {
 
 #[derive(Serialize)]
 struct PlotAxes<'a> {
-    x: String,
-    y: Option<String>,
+    x: &'a str,
+    y: Option<&'a str>,
     /// A projection's axes: per axis, a weight per state column over the states min-max
     /// normalised to `[0, 1]` (`None`: `x` and `y` are state columns).
     weights: Option<AxisWeights<'a>>,
@@ -267,11 +267,11 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
         state_columns: data.state_names(),
         action_columns: data.action_names(),
         plot_axes: {
-            let (x, y) = plane.labels(&data);
+            let (x, y) = plane.labels();
             PlotAxes {
                 x,
                 y,
-                weights: plane.projection().map(|p| AxisWeights {
+                weights: plane.projection.as_ref().map(|p| AxisWeights {
                     x: &p.across,
                     y: &p.along,
                 }),
@@ -335,81 +335,72 @@ fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<(), CliError> {
 /// Where the rows sit in the plots. Two state columns are drawn as they are (first across);
 /// one state column is drawn against each panel's action; more, on [`conflict_plane`]'s
 /// plane, which shows where the conflicting rows part whichever columns that happens in.
-enum StatePlane {
-    /// One state column across, each panel's action up.
-    Line,
-    /// The two state columns.
-    Columns,
-    /// Across and along the conflicts, with every row's coordinates.
-    Projection {
-        plane: ConflictPlane,
-        x: Vec<f64>,
-        y: Vec<f64>,
-    },
+/// Labels and coordinates are worked out once, for every panel.
+struct StatePlane {
+    /// The label across and every row's coordinate.
+    across: (String, Vec<f64>),
+    /// The label up and every row's coordinate (`None`: each panel's action).
+    up: Option<(String, Vec<f64>)>,
+    /// The projection behind the axes (`None`: they are state columns).
+    projection: Option<ConflictPlane>,
 }
 
 impl StatePlane {
     fn of(data: &Dataset, conflicts: &ConflictReport) -> Result<Self, CliError> {
+        let names = data.state_names();
+        let column = |j: usize| (names[j].clone(), data.states().column(j).collect());
         Ok(match data.state_dim() {
-            1 => Self::Line,
-            2 => Self::Columns,
+            1 => Self {
+                across: column(0),
+                up: None,
+                projection: None,
+            },
+            2 => Self {
+                across: column(0),
+                up: Some(column(1)),
+                projection: None,
+            },
             _ => {
                 let plane = conflict_plane(data, conflicts)?;
                 let (x, y) = plane.project(data)?;
-                Self::Projection { plane, x, y }
+                Self {
+                    across: (axis_label("across", &plane.across, names), x),
+                    up: Some((axis_label("along", &plane.along, names), y)),
+                    projection: Some(plane),
+                }
             }
         })
     }
 
     /// The axes' labels (`y`: `None` when each panel's action is up).
-    fn labels(&self, data: &Dataset) -> (String, Option<String>) {
-        let names = data.state_names();
-        match self {
-            Self::Line => (names[0].clone(), None),
-            Self::Columns => (names[0].clone(), Some(names[1].clone())),
-            Self::Projection { plane, .. } => (
-                axis_label("across", &plane.across, names),
-                Some(axis_label("along", &plane.along, names)),
-            ),
-        }
-    }
-
-    /// The projection's plane (`None`: the axes are columns).
-    fn projection(&self) -> Option<&ConflictPlane> {
-        match self {
-            Self::Projection { plane, .. } => Some(plane),
-            _ => None,
-        }
+    fn labels(&self) -> (&str, Option<&str>) {
+        (&self.across.0, self.up.as_ref().map(|(l, _)| l.as_str()))
     }
 
     /// The axes and the points' coordinates for the panel of action column `k`.
     fn coordinates(&self, data: &Dataset, k: usize) -> ((Axis, Axis), (Vec<f64>, Vec<f64>)) {
-        let (x_label, y_label) = self.labels(data);
-        let (x, y) = match self {
-            Self::Line => (
-                data.states().column(0).collect(),
+        let (x_label, x) = &self.across;
+        let (y_label, y) = match &self.up {
+            Some((label, y)) => (label.clone(), y.clone()),
+            None => (
+                data.action_names()[k].clone(),
                 data.actions().column(k).collect(),
             ),
-            Self::Columns => (
-                data.states().column(0).collect(),
-                data.states().column(1).collect(),
-            ),
-            Self::Projection { x, y, .. } => (x.clone(), y.clone()),
         };
-        let y_label = y_label.unwrap_or_else(|| data.action_names()[k].clone());
-        ((Axis::new(x_label), Axis::new(y_label)), (x, y))
+        (
+            (Axis::new(x_label.clone()), Axis::new(y_label)),
+            (x.clone(), y),
+        )
     }
 
     fn describe(&self, data: &Dataset) -> String {
-        let (x, y) = self.labels(data);
-        match (self, y) {
-            (Self::Line, _) | (_, None) => format!(
+        let (x, y) = self.labels();
+        match (&self.projection, y) {
+            (_, None) => format!(
                 "The data have one state column, so the plots show {x} across and each panel's action column up."
             ),
-            (Self::Columns, Some(y)) => {
-                format!("The plots show the state plane: {x} across, {y} up.")
-            }
-            (Self::Projection { .. }, Some(y)) => format!(
+            (None, Some(y)) => format!("The plots show the state plane: {x} across, {y} up."),
+            (Some(_), Some(y)) => format!(
                 "The states have {} columns, so the plots show a plane built from how two rows that conflict move apart (each state column min-max normalised to [0, 1]; a row's motion over its next ten steps less that of the row it conflicts with most, weighted by the square of the conflict): across, where two options part ({x}); up, the conflicting rows' mean motion without that direction ({y}). The labels name the largest weights; audit.json has all of them (plot_axes.weights).",
                 data.state_dim()
             ),
@@ -1086,15 +1077,15 @@ mod tests {
     fn two_state_columns_are_drawn_as_they_are_one_against_the_action_more_across_the_conflict() {
         let columns = corridor(&[0, 1]);
         let p = plane_of(&columns);
-        assert!(p.projection().is_none());
-        assert_eq!(p.labels(&columns), ("x".into(), Some("y".into())));
+        assert!(p.projection.is_none());
+        assert_eq!(p.labels(), ("x", Some("y")));
         let (_, (px, py)) = p.coordinates(&columns, 0);
         assert_eq!(px, columns.states().column(0).collect::<Vec<_>>());
         assert_eq!(py, columns.states().column(1).collect::<Vec<_>>());
 
         let line = corridor(&[1]);
         let p = plane_of(&line);
-        assert_eq!(p.labels(&line), ("y".into(), None));
+        assert_eq!(p.labels(), ("y", None));
         let ((_, up), (_, py)) = p.coordinates(&line, 1);
         assert_eq!(up.label, "a_y");
         assert_eq!(py, line.actions().column(1).collect::<Vec<_>>());
@@ -1103,8 +1094,8 @@ mod tests {
         // which both sides share.
         let wide = corridor(&[2, 1, 0]);
         let p = plane_of(&wide);
-        let plane = p.projection().expect("three columns are projected");
-        let (x, y) = p.labels(&wide);
+        let plane = p.projection.as_ref().expect("three columns are projected");
+        let (x, y) = p.labels();
         assert_eq!(x, "across: 1.00 x");
         assert!(y.is_some_and(|y| y.starts_with("along: ") && y.contains("clock")));
         let ((across, _), (px, _)) = p.coordinates(&wide, 0);

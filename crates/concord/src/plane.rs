@@ -63,23 +63,9 @@ impl ConflictPlane {
     /// min_j)` with the minima and maxima of the data the plane was fitted on. `data` must
     /// have as many state columns.
     pub fn project(&self, data: &Dataset) -> Result<(Vec<f64>, Vec<f64>), Error> {
-        if data.state_dim() != self.across.len() {
-            return Err(Error::Unsupported(format!(
-                "the conflict plane has {} state columns, the data {}",
-                self.across.len(),
-                data.state_dim()
-            )));
-        }
-        let project = |w: &[f64]| -> Vec<f64> {
-            (0..data.len())
-                .map(|r| {
-                    normalised(data.states(), &self.normaliser, r)
-                        .zip(w)
-                        .map(|(v, w)| v * w)
-                        .sum()
-                })
-                .collect()
-        };
+        let unit = self.normaliser.apply(data.states())?;
+        let project =
+            |w: &[f64]| -> Vec<f64> { (0..unit.rows()).map(|r| dot(unit.row(r), w)).collect() };
         Ok((project(&self.across), project(&self.along)))
     }
 }
@@ -104,6 +90,7 @@ pub fn conflict_plane(data: &Dataset, conflicts: &ConflictReport) -> Result<Conf
         )));
     }
     let normaliser = Normaliser::fit(data.states())?;
+    let unit = normaliser.apply(data.states())?;
     // Per row, its largest conflict (squared: the strongest conflicts decide) and the row
     // it has it with (none without a conflict: a partner at conflict 0 is merely the
     // lowest row).
@@ -119,7 +106,7 @@ pub fn conflict_plane(data: &Dataset, conflicts: &ConflictReport) -> Result<Conf
             }
         })
         .unzip();
-    let [across, along] = conflict_axes(data, &normaliser, &weight, &partner)?;
+    let [across, along] = conflict_axes(data, &unit, &weight, &partner)?;
     Ok(ConflictPlane {
         across,
         along,
@@ -127,79 +114,69 @@ pub fn conflict_plane(data: &Dataset, conflicts: &ConflictReport) -> Result<Conf
     })
 }
 
-/// Row `r` of `states`, min-max normalised.
-fn normalised<'a>(
-    states: &'a Matrix,
-    normaliser: &'a Normaliser,
-    r: usize,
-) -> impl Iterator<Item = f64> + 'a {
-    states
-        .row(r)
-        .iter()
-        .enumerate()
-        .map(|(j, &v)| normaliser.forward(j, v))
-}
-
 /// Steps over which a row's motion is taken: sensor noise in a state column changes it by
 /// about the same whatever the steps, a demonstrator's motion by ten times one step's, so
 /// noisy columns (an object's jittering pose) do not outweigh where the options go.
 const MOTION_STEPS: usize = 10;
 
-/// Across and along (see [`ConflictPlane`]), each a unit vector whose largest component is
-/// positive (so the axes do not flip between runs). `partner`: per row, the row it
-/// conflicts with most.
+/// Across and along (see [`ConflictPlane`]) over the normalised states `unit`, each a unit
+/// vector whose largest component is positive (so the axes do not flip between runs).
+/// `partner`: per row, the row it conflicts with most.
 fn conflict_axes(
     data: &Dataset,
-    normaliser: &Normaliser,
+    unit: &Matrix,
     weight: &[f64],
     partner: &[Option<usize>],
 ) -> Result<[Vec<f64>; 2], Error> {
-    let states = data.states();
-    let d = states.cols();
-    let row = |r: usize| -> Vec<f64> { normalised(states, normaliser, r).collect() };
-    // Each row's motion: the change to its trajectory's state `MOTION_STEPS` steps on (or
-    // its last); none for a trajectory's last row.
-    let mut motion: Vec<Option<Vec<f64>>> = vec![None; data.len()];
+    // Each row's motion ends `MOTION_STEPS` steps on in its trajectory (or at its last row);
+    // a trajectory's last row has none.
+    let mut later: Vec<Option<usize>> = vec![None; data.len()];
     for (_, mut rows) in data.trajectory_rows() {
         rows.sort_by_key(|&r| (data.step()[r], r));
         for (i, &r) in rows.iter().enumerate().take(rows.len().saturating_sub(1)) {
-            let (now, later) = (row(r), row(rows[(i + MOTION_STEPS).min(rows.len() - 1)]));
-            motion[r] = Some(later.iter().zip(&now).map(|(b, a)| b - a).collect());
+            later[r] = Some(rows[(i + MOTION_STEPS).min(rows.len() - 1)]);
         }
     }
-    // How each row's motion differs from its partner's: the two sit at about the same
-    // state, so what they share (the region's flow, a layout's other joints) cancels and
-    // what is left is where the two options part.
+    let motion = |r: usize| -> Option<Vec<f64>> {
+        let end = later[r]?;
+        Some(
+            unit.row(end)
+                .iter()
+                .zip(unit.row(r))
+                .map(|(b, a)| b - a)
+                .collect(),
+        )
+    };
+    // How each conflicting row's motion differs from its partner's: the two sit at about
+    // the same state, so what they share (the region's flow, a layout's other joints)
+    // cancels and what is left is where the two options part.
     let parting: Vec<(usize, Vec<f64>)> = (0..data.len())
         .filter_map(|r| {
-            let (mine, theirs) = (motion[r].as_ref()?, motion[partner[r]?].as_ref()?);
-            // (Rows without a conflict have no partner.)
-            Some((r, mine.iter().zip(theirs).map(|(a, b)| a - b).collect()))
+            let (mine, theirs) = (motion(r)?, motion(partner[r]?)?);
+            Some((r, mine.iter().zip(&theirs).map(|(a, b)| a - b).collect()))
         })
         .collect();
     if parting.is_empty() {
-        let points: Vec<(usize, Vec<f64>)> = (0..data.len()).map(|r| (r, row(r))).collect();
-        let mean = weighted_mean(&points, weight, d);
+        let points: Vec<(usize, &[f64])> = (0..data.len()).map(|r| (r, unit.row(r))).collect();
+        let mean = weighted_mean(&points, weight);
         return leading_axes(&points, weight, Some(&mean));
     }
     let [across, second] = leading_axes(&parting, weight, None)?;
     // Along: the conflicting rows' mean motion without its part across (the second parting
     // axis when that mean is (nearly) across, or nothing moves on the whole).
-    let moving: Vec<(usize, &[f64])> = (0..data.len())
-        .filter_map(|r| Some((r, motion[r].as_deref()?)))
+    let moving: Vec<(usize, Vec<f64>)> = (0..data.len())
+        .filter(|&r| weight[r] > 0.0)
+        .filter_map(|r| Some((r, motion(r)?)))
         .collect();
-    let mean = weighted_mean(&moving, weight, d);
-    let scale = norm(&mean);
+    let mean = weighted_mean(&moving, weight);
+    let scale = dot(&mean, &mean).sqrt();
     let mut along = mean;
     // Twice: one pass leaves rounding of the order of the removed part.
     for _ in 0..2 {
-        let dot: f64 = along.iter().zip(&across).map(|(m, a)| m * a).sum();
-        along
-            .iter_mut()
-            .zip(&across)
-            .for_each(|(m, a)| *m -= dot * a);
+        let d = dot(&along, &across);
+        along.iter_mut().zip(&across).for_each(|(m, a)| *m -= d * a);
     }
-    let length = norm(&along);
+    let length = dot(&along, &along).sqrt();
     let along = if length > 1e-6 * scale && length > 0.0 {
         signed(along.iter().map(|v| v / length).collect())
     } else {
@@ -224,9 +201,9 @@ fn normalised_weights<P>(points: &[(usize, P)], weight: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// The weighted mean of `points` ([`normalised_weights`]).
-fn weighted_mean<P: AsRef<[f64]>>(points: &[(usize, P)], weight: &[f64], d: usize) -> Vec<f64> {
-    let mut mean = vec![0.0; d];
+/// The weighted mean of `points` ([`normalised_weights`]); `points` is not empty.
+fn weighted_mean<P: AsRef<[f64]>>(points: &[(usize, P)], weight: &[f64]) -> Vec<f64> {
+    let mut mean = vec![0.0; points[0].1.as_ref().len()];
     for ((_, p), w) in points.iter().zip(normalised_weights(points, weight)) {
         mean.iter_mut()
             .zip(p.as_ref())
@@ -235,33 +212,29 @@ fn weighted_mean<P: AsRef<[f64]>>(points: &[(usize, P)], weight: &[f64], d: usiz
     mean
 }
 
-/// The two leading eigenvectors of the weighted second moment of `points` about `centre`
-/// (about 0 when `None`), signed as [`signed`] says.
-fn leading_axes(
-    points: &[(usize, Vec<f64>)],
+/// The two leading eigenvectors of the weighted second moment of `points` (not empty, at
+/// least two columns) about `centre` (about 0 when `None`), signed as [`signed`] says.
+fn leading_axes<P: AsRef<[f64]>>(
+    points: &[(usize, P)],
     weight: &[f64],
     centre: Option<&[f64]>,
 ) -> Result<[Vec<f64>; 2], Error> {
-    let d = points[0].1.len();
+    let d = points[0].1.as_ref().len();
     let mut moment = faer::Mat::<f64>::zeros(d, d);
     let mut x = vec![0.0; d];
     for ((_, p), w) in points.iter().zip(normalised_weights(points, weight)) {
-        x.iter_mut().enumerate().for_each(|(i, v)| {
-            *v = p[i] - centre.map_or(0.0, |c| c[i]);
-        });
+        for (i, (v, p)) in x.iter_mut().zip(p.as_ref()).enumerate() {
+            *v = p - centre.map_or(0.0, |c| c[i]);
+        }
         for i in 0..d {
             for j in 0..=i {
                 moment[(i, j)] += w * x[i] * x[j];
             }
         }
     }
-    for i in 0..d {
-        for j in 0..i {
-            moment[(j, i)] = moment[(i, j)];
-        }
-    }
-    // Sequential (`Par::Seq`): faer's parallel reduction for wide matrices would make the
-    // axes depend on the number of threads.
+    // faer reads the lower triangle (`self_adjoint`): the upper one stays 0. Sequential
+    // (`Par::Seq`): its parallel reduction for wide matrices would make the axes depend on
+    // the number of threads.
     let mut values = faer::diag::Diag::<f64>::zeros(d);
     let mut vectors = faer::Mat::<f64>::zeros(d, d);
     let par = faer::Par::Seq;
@@ -295,15 +268,21 @@ fn signed(mut v: Vec<f64>) -> Vec<f64> {
     v
 }
 
-/// The Euclidean length of `v`.
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+/// `sum_i a_i b_i`.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// The default pairwise conflicts of `data`.
+    fn conflicts_of(data: &Dataset) -> ConflictReport {
+        let config = concord_conflict::ConflictConfig::default();
+        concord_conflict::conflict_report(data, &config, &crate::Silent).unwrap()
+    }
 
     /// Demonstrations up a corridor that pass an obstacle on the left or the right, in five
     /// state columns: a clock and a joint that both branches move alike, each towards its
@@ -353,18 +332,9 @@ mod tests {
     #[test]
     fn wide_states_are_drawn_on_the_plane_where_the_conflicting_rows_part() {
         let data = hidden_fork();
-        let conflicts = concord_conflict::conflict_report(
-            &data,
-            &concord_conflict::ConflictConfig::default(),
-            &concord_data::progress::Silent,
-        )
-        .unwrap();
+        let conflicts = conflicts_of(&data);
         let plane = conflict_plane(&data, &conflicts).unwrap();
         let (across, up) = (&plane.across, &plane.along);
-        for axis in [across, up] {
-            let length: f64 = axis.iter().map(|w| w * w).sum();
-            assert!((length - 1.0).abs() < 1e-9, "{axis:?}");
-        }
         // Where the branches are apart (y in [0.45, 0.6]), the plane keeps them apart: along
         // the line between the two sides' mean positions, every left row lies before every
         // right row. The first two columns, a clock and a joint that both branches move
@@ -407,7 +377,6 @@ mod tests {
     #[test]
     fn without_conflicts_it_is_the_states_leading_axis_and_another_datasets_report_is_refused() {
         let data = hidden_fork();
-        let config = concord_conflict::ConflictConfig::default();
         // Everyone does the same: no row conflicts, every row's partner is arbitrary.
         let same = Dataset::builder(
             data.states().clone(),
@@ -416,7 +385,7 @@ mod tests {
         .trajectory(data.trajectory().to_vec())
         .build()
         .unwrap();
-        let none = concord_conflict::conflict_report(&same, &config, &crate::Silent).unwrap();
+        let none = conflicts_of(&same);
         assert!(none.dimensions.iter().all(|d| d.max() == 0.0));
         let plane = conflict_plane(&same, &none).unwrap();
         // Then across is the normalised states' leading principal axis: an eigenvector of
@@ -444,7 +413,7 @@ mod tests {
             assert!(variance >= cov(i, i) - 1e-12, "column {i}");
         }
 
-        let conflicts = concord_conflict::conflict_report(&data, &config, &crate::Silent).unwrap();
+        let conflicts = conflicts_of(&data);
         let half = data
             .select_rows(&(0..data.len() / 2).collect::<Vec<_>>())
             .unwrap();
@@ -452,30 +421,15 @@ mod tests {
         assert!(err.to_string().contains("another dataset"), "{err}");
     }
 
-    #[test]
-    fn trajectories_of_one_row_still_give_a_plane() {
-        let data = hidden_fork();
-        let alone = Dataset::builder(data.states().clone(), data.actions().clone())
-            .trajectory((0..data.len() as u32).collect())
-            .build()
-            .unwrap();
-        let config = concord_conflict::ConflictConfig::default();
-        let conflicts = concord_conflict::conflict_report(&alone, &config, &crate::Silent).unwrap();
-        let plane = conflict_plane(&alone, &conflicts).unwrap();
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        assert!((dot(&plane.across, &plane.across) - 1.0).abs() < 1e-9);
-        assert!(dot(&plane.across, &plane.along).abs() < 1e-9);
-        let (x, _) = plane.project(&alone).unwrap();
-        assert!(x.iter().all(|v| v.is_finite()));
-    }
-
     proptest! {
         /// Whatever the data: two unit, orthogonal axes, one weight per state column, and
-        /// one coordinate per row.
+        /// one finite coordinate per row; with trajectories of several rows each or of one
+        /// (no motion: the states' own axes).
         #[test]
         fn the_axes_are_unit_and_orthogonal(
             values in proptest::collection::vec(-5.0f64..5.0, 4 * 3 * 6),
             cols in 2usize..5,
+            trajectories in prop_oneof![1u32..4, Just(u32::MAX)],
         ) {
             let rows = values.len() / (cols + 1);
             let (states, actions): (Vec<f64>, Vec<f64>) = (
@@ -486,23 +440,19 @@ mod tests {
                 Matrix::new(rows, cols, states).unwrap(),
                 Matrix::new(rows, 1, actions).unwrap(),
             )
-            .trajectory((0..rows as u32).map(|r| r % 3).collect())
+            // `u32::MAX`: every row its own trajectory.
+            .trajectory((0..rows as u32).map(|r| r % trajectories).collect())
             .build()
             .unwrap();
-            let conflicts = concord_conflict::conflict_report(
-                &data,
-                &concord_conflict::ConflictConfig::default(),
-                &crate::Silent,
-            )
-            .unwrap();
+            let conflicts = conflicts_of(&data);
             let plane = conflict_plane(&data, &conflicts).unwrap();
-            let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-            prop_assert_eq!(plane.across.len(), cols);
+                prop_assert_eq!(plane.across.len(), cols);
             prop_assert!((dot(&plane.across, &plane.across) - 1.0).abs() < 1e-9);
             prop_assert!((dot(&plane.along, &plane.along) - 1.0).abs() < 1e-9);
             prop_assert!(dot(&plane.across, &plane.along).abs() < 1e-9);
             let (x, y) = plane.project(&data).unwrap();
             prop_assert_eq!((x.len(), y.len()), (rows, rows));
+            prop_assert!(x.iter().chain(&y).all(|v| v.is_finite()));
         }
     }
 }

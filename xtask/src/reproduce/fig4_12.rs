@@ -70,7 +70,7 @@ const THESIS_PATTERN: &str = "set 4 (lone trajectory) 1/5, set 5 (one region) 4/
 struct Runs<'a> {
     set: &'a MultiModal,
     /// The set's judge.
-    rule: PairRule,
+    rule: &'a PairRule,
     passes: Vec<Cleaned>,
     outcomes: Vec<Outcome>,
 }
@@ -93,18 +93,19 @@ fn tally(set4: &[Outcome], set5: &[Outcome]) -> (usize, usize, Value) {
 
 /// [`tally`] of the uncleaned data, once per run: nothing resolved, every pair left.
 fn uncleaned(runs: &Runs<'_>) -> Result<Vec<Outcome>, String> {
-    let outcome = correction_outcome(&runs.set.data, &runs.set.data, &runs.rule)
-        .map_err(|e| e.to_string())?;
+    let outcome =
+        correction_outcome(&runs.set.data, &runs.set.data, runs.rule).map_err(|e| e.to_string())?;
     Ok(vec![outcome; runs.outcomes.len()])
 }
 
+/// `set`'s passes under `configuration`, one per seed, judged by `rule` (the set's).
 fn runs<'a>(
     set: &'a MultiModal,
+    rule: &'a PairRule,
     configuration: Configuration,
     seeds: &[u64],
     options: &Options,
 ) -> Result<Runs<'a>, String> {
-    let rule = rule(set)?;
     let mut passes = Vec::new();
     let mut outcomes = Vec::new();
     for &seed in seeds {
@@ -115,7 +116,7 @@ fn runs<'a>(
         let cleaned = concord_options::option_classes(&set.data, &config, &Silent)
             .map_err(|e| e.to_string())?;
         outcomes
-            .push(correction_outcome(&set.data, &cleaned.data, &rule).map_err(|e| e.to_string())?);
+            .push(correction_outcome(&set.data, &cleaned.data, rule).map_err(|e| e.to_string())?);
         passes.push(cleaned);
     }
     Ok(Runs {
@@ -167,10 +168,12 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         &DETECTOR_SEEDS
     };
     let n = seeds.len();
-    // Each set drawn once; both configurations and every seed see the same data.
+    // Each set drawn (and its judge made) once; both configurations and every seed see the
+    // same data.
     let lone = worlds(&LONE, options)?;
     let one_region = worlds(&ONE_REGION, options)?;
-    let before = super::fig_b1::pairs_per_mode(&lone, &lone.data, &rule(&lone)?)?;
+    let (lone_rule, one_region_rule) = (rule(&lone)?, rule(&one_region)?);
+    let before = super::fig_b1::pairs_per_mode(&lone, &lone.data, &lone_rule)?;
     let mut checks = Vec::new();
     let mut recorded = vec![Recorded::new(
         "set 4: opposing a_x pairs before cleaning (centre, apart, lone; a pair counts for its first row's world)",
@@ -184,8 +187,8 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
     let mut configurations = serde_json::Map::new();
     for configuration in Configuration::BOTH {
         let c = configuration.name();
-        let set4 = runs(&lone, configuration, seeds, options)?;
-        let set5 = runs(&one_region, configuration, seeds, options)?;
+        let set4 = runs(&lone, &lone_rule, configuration, seeds, options)?;
+        let set5 = runs(&one_region, &one_region_rule, configuration, seeds, options)?;
         let (s4, s5, measured) = tally(&set4.outcomes, &set5.outcomes);
         let (_, _, uncorrected) = tally(&uncleaned(&set4)?, &uncleaned(&set5)?);
         let check = match configuration {
@@ -217,7 +220,7 @@ pub fn run(options: &Options) -> Result<Reproduced, String> {
         );
         if configuration == Configuration::Thesis {
             // The mechanism the thesis gives: the lone trajectory's conflicts score lower.
-            let conflict = conflict_rows(&lone.data, &set4.rule, K)?;
+            let conflict = conflict_rows(&lone.data, &lone_rule, K)?;
             let per_seed: Vec<Value> = set4
                 .passes
                 .iter()
