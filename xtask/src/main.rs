@@ -10,6 +10,12 @@
 //!
 //! `cargo xtask test` runs every test, Rust and Python (see `test.rs`).
 //!
+//! The `xtask` alias (`.cargo/config.toml`) builds this binary in the dev profile, so that
+//! `cargo xtask test` shares its compiled crates with the `cargo test --workspace` it runs
+//! (a release build of the workspace beside the test build took CI several minutes for
+//! nothing). Benchmarks, the reproduction and fuzzing measure optimised code: started from a
+//! dev build, they run `cargo run --release --package xtask` with the same arguments.
+//!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
 //! short summary. Figures are ratios measured within one run where a comparison is the
 //! point (tiled vs naive, parallel vs serial), plus absolute wall times for the record.
@@ -20,7 +26,7 @@ mod reproduce;
 mod test;
 
 use std::path::PathBuf;
-use std::process::ExitCode;
+use std::process::{self, ExitCode};
 
 use clap::{Parser, Subcommand};
 
@@ -91,8 +97,19 @@ enum Command {
     },
 }
 
+impl Command {
+    /// Whether the command measures or exercises the code at speed (every command but
+    /// `test`, whose tests run in the dev profile anyway).
+    fn wants_release(&self) -> bool {
+        !matches!(self, Command::Test)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if cfg!(debug_assertions) && cli.command.wants_release() {
+        return in_release();
+    }
     let result = match cli.command {
         Command::Bench {
             names,
@@ -127,6 +144,31 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs this invocation again as a release build (`cargo run --release --package xtask`,
+/// same arguments, same working directory) and exits as it does.
+fn in_release() -> ExitCode {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let status = process::Command::new(cargo)
+        .args(["run", "--release", "--package", "xtask", "--"])
+        .args(std::env::args_os().skip(1))
+        .status();
+    match status {
+        Ok(status) if status.success() => ExitCode::SUCCESS,
+        Ok(status) => {
+            // A signal has no code; a code above 255 cannot be passed on as it is.
+            let code = status
+                .code()
+                .and_then(|c| u8::try_from(c).ok())
+                .unwrap_or(1);
+            ExitCode::from(code.max(1))
+        }
+        Err(e) => {
+            eprintln!("xtask: cargo run --release --package xtask: cannot start: {e}");
             ExitCode::FAILURE
         }
     }

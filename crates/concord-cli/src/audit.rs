@@ -21,7 +21,8 @@
 //!
 //! | file | content |
 //! |---|---|
-//! | `audit.json` | the numbers (schema in `docs/audit.md`) |
+//! | `audit.json` | the numbers: summaries, classes, the plane (schema in `docs/audit.md`) |
+//! | `points.csv` | per row: its largest conflict and partner, the split network's mean and variance, its class, per action column |
 //! | `index.html` | the report page linking everything else (no scripts, no external files) |
 //! | `conflict.svg` | the state plane, each row coloured by its largest conflict, one panel per action column (one colour scale for all, so columns compare) |
 //! | `uncertainty.svg` | the state plane coloured by the split network's variance, one panel per action column |
@@ -33,19 +34,23 @@
 //! where two rows that conflict move apart; up: the conflicting rows' mean motion).
 //! `plot_axes` in the JSON names the axes (and gives a projection's weights). A figure
 //! draws at most [`MAX_POINTS_PER_FIGURE`] points (one row in `k` beyond that, said in each
-//! panel's title); the JSON has every row.
+//! panel's title); `points.csv` has every row.
 //!
-//! # `audit.json`
+//! # `audit.json` and `points.csv`
 //!
-//! One JSON object, stable across releases (keys may be added, never removed or renamed):
-//! `file`, `rows`, `trajectories`, `state_columns`, `action_columns`, `plot_axes`,
-//! `conflict`, `uncertainty`, `option_classes`, `points` (one entry per row) and `files`.
-//! Every key, with its type and meaning, is documented in `docs/audit.md`.
+//! One JSON object, versioned (keys may be added within a version, never removed or
+//! renamed): `file`, `rows`, `trajectories`, `state_columns`, `action_columns`, `plot_axes`,
+//! `conflict`, `uncertainty`, `option_classes` and `files`. The per-row figures are in
+//! `points.csv` (`concord::schema::write_audit_points_csv`), a table any data frame reads,
+//! so the JSON stays a summary whatever the dataset's size (version 2 had them in the JSON
+//! as `points`: 315 MB at 300,000 rows). Every key and column, with its type and meaning,
+//! is documented in `docs/audit.md`.
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use concord::{CleanParams, ConflictParams, ConflictPlane, ResolutionKind, conflict_plane, schema};
+use concord::schema::{self, AuditPoint};
+use concord::{CleanParams, ConflictParams, ConflictPlane, ResolutionKind, conflict_plane};
 use concord_conflict::{ConflictReport, Sigma};
 use concord_data::Dataset;
 use concord_options::{CorrectionReport, OptionClass};
@@ -57,7 +62,7 @@ use serde::Serialize;
 
 use crate::args::DataArgs;
 use crate::conflict::number;
-use crate::output::{check_directory_outputs, write_json, write_svg, write_text};
+use crate::output::{check_directory_outputs, write_json, write_svg, write_text, write_with};
 use crate::{CliError, progress};
 
 /// Arguments of `concord audit`.
@@ -65,7 +70,7 @@ use crate::{CliError, progress};
 pub struct AuditArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// Directory for audit.json, the SVG plots and index.html (created if missing; files
+    /// Directory for audit.json, points.csv, the SVG plots and index.html (created if missing; files
     /// of an earlier audit in it are replaced only with --force).
     #[arg(long, value_name = "DIR")]
     report: PathBuf,
@@ -89,6 +94,7 @@ pub struct AuditArgs {
 }
 
 const JSON: &str = "audit.json";
+const POINTS: &str = "points.csv";
 const HTML: &str = "index.html";
 /// The figures' names; each is drawn to `<name>.svg` (see [`svg`]).
 const CONFLICT: &str = "conflict";
@@ -114,7 +120,6 @@ struct Audit<'a> {
     conflict: ConflictSummary<'a>,
     uncertainty: UncertaintySummary<'a>,
     option_classes: ClassSummary<'a>,
-    points: Vec<Point>,
     files: Files,
 }
 
@@ -203,20 +208,9 @@ struct WouldChange<'a> {
 }
 
 #[derive(Serialize)]
-struct Point {
-    row: usize,
-    trajectory: u32,
-    step: u32,
-    max_conflict: Vec<f64>,
-    conflict_partner: Vec<Option<usize>>,
-    mean: Vec<f64>,
-    variance: Vec<f64>,
-    class: Vec<Option<usize>>,
-}
-
-#[derive(Serialize)]
 struct Files {
     html: &'static str,
+    points: &'static str,
     plots: Vec<String>,
 }
 
@@ -286,9 +280,9 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
             dimensions: variance_summary(&data, &prediction),
         },
         option_classes: class_summary(&data, report),
-        points: points(&data, &conflicts, &prediction, &membership),
         files: Files {
             html: HTML,
+            points: POINTS,
             plots: figures.iter().map(|f| svg(&f.name)).collect(),
         },
     };
@@ -296,6 +290,10 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     for figure in &figures {
         write_svg(&args.report.join(svg(&figure.name)), figure)?;
     }
+    let points = points(&data, &conflicts, &prediction, &membership);
+    write_with(&args.report.join(POINTS), |out| {
+        schema::write_audit_points_csv(data.action_names(), &points, out)
+    })?;
     write_json(&args.report.join(JSON), &audit)?;
     let page = page(&audit, &plane, &data);
     let missing = missing_links(&args.report, &page);
@@ -325,7 +323,7 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
 /// Checks that the audit replaces nothing in `dir` without `--force` (nor the input), then
 /// creates `dir`.
 fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<(), CliError> {
-    let files = [JSON.to_owned(), HTML.to_owned()]
+    let files = [JSON.to_owned(), POINTS.to_owned(), HTML.to_owned()]
         .into_iter()
         .chain(FIGURES.map(svg));
     check_directory_outputs(dir, files, "--report", &[input], force)?;
@@ -518,10 +516,10 @@ fn points(
     conflicts: &ConflictReport,
     p: &Prediction,
     membership: &[Vec<Option<usize>>],
-) -> Vec<Point> {
+) -> Vec<AuditPoint> {
     let original = data.original_row();
     (0..data.len())
-        .map(|i| Point {
+        .map(|i| AuditPoint {
             row: original[i],
             trajectory: data.trajectory()[i],
             step: data.step()[i],
@@ -931,10 +929,12 @@ fn page(audit: &Audit<'_>, plane: &StatePlane, data: &Dataset) -> Page {
     }
     sections.push(Section {
         heading: "Files".into(),
-        text: "Every number on this page, and per row its conflicts, variances and class, is \
-               in audit.json (schema: docs/audit.md)."
+        text: "Every number on this page is in audit.json; per row, its conflicts, the \
+               network's means and variances and its class are in points.csv (schemas: \
+               docs/audit.md)."
             .into(),
-        links: std::iter::once(JSON)
+        links: [JSON, POINTS]
+            .into_iter()
             .chain(audit.files.plots.iter().map(String::as_str))
             .map(|f| Link {
                 label: f.to_owned(),

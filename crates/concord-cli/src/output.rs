@@ -53,10 +53,18 @@ use sha2::{Digest, Sha256};
 
 use crate::CliError;
 
+/// Writes `path` through `fill`, atomically.
+pub(crate) fn write_with(
+    path: &Path,
+    fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
+) -> Result<(), CliError> {
+    concord_data::io::write_with(path, fill)?;
+    Ok(())
+}
+
 /// Writes `text` to `path`.
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), CliError> {
-    concord_data::io::write_with(path, |out| out.write_all(text.as_bytes()))?;
-    Ok(())
+    write_with(path, |out| out.write_all(text.as_bytes()))
 }
 
 /// Writes `value` to `path` as pretty JSON ending in a newline.

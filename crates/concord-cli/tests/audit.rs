@@ -1,8 +1,9 @@
 //! `concord audit` on the Obstacle2D fixture: a report whose HTML references only files that
 //! exist, an `audit.json` with the documented keys in which the lateral action conflicts more
-//! than the forward one, an input left as it was, and exit code 2 on bad input.
+//! than the forward one, a `points.csv` with every row, an input left as it was, and exit
+//! code 2 on bad input.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::ffi::OsStr;
 use std::path::Path;
 use std::process::Command;
@@ -52,6 +53,25 @@ fn audit_on_threads(input: &Path, report: &Path, threads: &str) -> (Option<i32>,
     )
 }
 
+/// `points.csv` as one map of column name to field per line (the fixture's names hold no
+/// comma, so a plain split reads it).
+fn points_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines
+        .map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            assert_eq!(fields.len(), header.len(), "{line}");
+            header
+                .iter()
+                .zip(fields)
+                .map(|(h, f)| ((*h).to_owned(), f.to_owned()))
+                .collect()
+        })
+        .collect()
+}
+
 fn files_in(dir: &Path) -> BTreeSet<String> {
     std::fs::read_dir(dir)
         .unwrap()
@@ -97,6 +117,7 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let links = references(&html);
     for name in [
         "audit.json",
+        "points.csv",
         "conflict.svg",
         "uncertainty.svg",
         "clusters.svg",
@@ -114,7 +135,7 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let keys = |v: &Value| -> BTreeSet<String> { v.as_object().unwrap().keys().cloned().collect() };
     let set =
         |names: &[&str]| -> BTreeSet<String> { names.iter().map(|s| (*s).to_owned()).collect() };
-    assert_eq!(json["schema_version"], 2);
+    assert_eq!(json["schema_version"], 3);
     assert_eq!(
         keys(&json),
         set(&[
@@ -128,7 +149,6 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
             "conflict",
             "uncertainty",
             "option_classes",
-            "points",
             "files",
         ])
     );
@@ -219,7 +239,13 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
         .map(|p| p.as_str().unwrap().to_owned())
         .collect();
     let mut written = files_in(&report);
-    assert!(written.remove("audit.json") && written.remove("index.html"));
+    assert_eq!(keys(&json["files"]), set(&["html", "points", "plots"]));
+    assert_eq!(json["files"]["points"], "points.csv");
+    assert!(
+        written.remove("audit.json")
+            && written.remove("index.html")
+            && written.remove("points.csv")
+    );
     assert_eq!(plots, written, "files.plots lists exactly the SVGs written");
     for plot in &plots {
         let svg = std::fs::read_to_string(report.join(plot)).unwrap();
@@ -258,24 +284,42 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let predictions = alone["predictions"].as_array().unwrap();
     assert_eq!(alone["estimator"], json["uncertainty"]["estimator"]);
 
-    // Per point: one value per action column, and the class memberships match the classes.
-    let points = json["points"].as_array().unwrap();
+    // Per point: one column per field and action column, the same predictions as `concord
+    // uncertainty` to the last digit, and the class memberships match the classes.
+    let points = points_csv(&report.join("points.csv"));
     assert_eq!(points.len(), 1027);
+    let mut columns = vec!["row", "trajectory", "step"]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+    for field in [
+        "max_conflict",
+        "conflict_partner",
+        "mean",
+        "variance",
+        "class",
+    ] {
+        columns.extend(["a_x", "a_y"].map(|a| format!("{field}.{a}")));
+    }
+    let first_line = std::fs::read_to_string(report.join("points.csv")).unwrap();
+    assert_eq!(first_line.lines().next().unwrap(), columns.join(","));
+    let value = |p: &BTreeMap<String, String>, key: &str| -> f64 { p[key].parse().unwrap() };
     for (i, p) in points.iter().enumerate() {
-        assert_eq!(p["row"], i);
-        for key in [
-            "max_conflict",
-            "conflict_partner",
-            "mean",
-            "variance",
-            "class",
-        ] {
-            assert_eq!(p[key].as_array().unwrap().len(), 2, "{key} of {p}");
+        assert_eq!(p["row"], i.to_string());
+        assert!(value(p, "variance.a_x") >= 0.0);
+        assert!(value(p, "max_conflict.a_x") >= 0.0);
+        assert_eq!(p["row"], predictions[i]["row"].to_string());
+        for (k, a) in ["a_x", "a_y"].iter().enumerate() {
+            for field in ["mean", "variance"] {
+                assert_eq!(
+                    value(p, &format!("{field}.{a}")),
+                    number(&predictions[i][field][k]),
+                    "{field} of row {i}"
+                );
+            }
         }
-        assert!(number(&p["variance"][0]) >= 0.0);
-        assert_eq!(p["row"], predictions[i]["row"]);
-        assert_eq!(p["mean"], predictions[i]["mean"], "row {i}");
-        assert_eq!(p["variance"], predictions[i]["variance"], "row {i}");
+        let partner = &p["conflict_partner.a_x"];
+        assert!(partner.is_empty() || partner.parse::<usize>().unwrap() < 1027);
     }
     let classes = &json["option_classes"];
     let list = classes["classes"].as_array().unwrap();
@@ -286,7 +330,7 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let mut would_change = 0;
     for class in list {
         assert_eq!(class["dimensions"], serde_json::json!(["a_x"]));
-        let id = &class["id"];
+        let id = class["id"].as_u64().unwrap().to_string();
         let rows: BTreeSet<u64> = class["rows"]
             .as_array()
             .unwrap()
@@ -295,8 +339,8 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
             .collect();
         let members: BTreeSet<u64> = points
             .iter()
-            .filter(|p| &p["class"][0] == id)
-            .map(|p| p["row"].as_u64().unwrap())
+            .filter(|p| p["class.a_x"] == id)
+            .map(|p| p["row"].parse().unwrap())
             .collect();
         assert_eq!(rows, members);
         let changes = class["changes"].as_array().unwrap();
@@ -331,10 +375,13 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
     let again = dir.path().join("again");
     let (code, _, stderr) = audit_on_threads(&input, &again, "2");
     assert_eq!(code, Some(0), "{stderr}");
-    assert_eq!(
-        std::fs::read(report.join("audit.json")).unwrap(),
-        std::fs::read(again.join("audit.json")).unwrap()
-    );
+    for file in ["audit.json", "points.csv"] {
+        assert_eq!(
+            std::fs::read(report.join(file)).unwrap(),
+            std::fs::read(again.join(file)).unwrap(),
+            "{file}"
+        );
+    }
 }
 
 /// The fixture with two more state columns in front, a clock and the trajectory's context:

@@ -10,6 +10,7 @@
 //! | `<out>.changes.csv` of `concord clean` | [`write_changes_csv`] | header `row,trajectory,dimension,old,new,cluster` |
 //! | `concord conflict --json` | [`Conflicts`] (with `file` first) | [`CONFLICT_VERSION`] |
 //! | `audit.json` of `concord audit` | the CLI's `Audit`, of this module's parts | [`AUDIT_VERSION`] |
+//! | `points.csv` of `concord audit` | [`write_audit_points_csv`] of [`AuditPoint`]s | header `row,trajectory,step,max_conflict.<action>,...` (since audit version 3) |
 
 use std::io::Write;
 
@@ -28,8 +29,9 @@ pub const REPORT_VERSION: u32 = 1;
 pub const CONFLICT_VERSION: u32 = 1;
 
 /// The version of `concord audit`'s `audit.json` (its document is built by the CLI from
-/// this module's types: [`Pair`], [`Channel`], [`Bin`], [`Reason`], [`Stats`]).
-pub const AUDIT_VERSION: u32 = 2;
+/// this module's types: [`Pair`], [`Channel`], [`Bin`], [`Reason`], [`Stats`]). Version 3
+/// moved the per-row `points` out of it, into `points.csv` ([`write_audit_points_csv`]).
+pub const AUDIT_VERSION: u32 = 3;
 
 /// `report.json`: what one cleaning found and changed, and the parameters that reproduce it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -395,6 +397,72 @@ pub fn write_changes_csv(report: &CorrectionReport, out: &mut impl Write) -> std
             c.new,
             c.class
         )?;
+    }
+    Ok(())
+}
+
+/// One row of `concord audit`'s `points.csv`: what the audit found at that row, per action
+/// column (in the dataset's action order).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AuditPoint {
+    /// The row id (the input file's 0-based data row).
+    pub row: usize,
+    /// Its trajectory id.
+    pub trajectory: u32,
+    /// Its step in the trajectory.
+    pub step: u32,
+    /// Per action column, the row's largest conflict with any other row.
+    pub max_conflict: Vec<f64>,
+    /// Per action column, the row id attaining `max_conflict` (`None`: no other row).
+    pub conflict_partner: Vec<Option<usize>>,
+    /// Per action column, the split network's predicted mean, in the action's units.
+    pub mean: Vec<f64>,
+    /// Per action column, its predicted variance, in the action's units squared.
+    pub variance: Vec<f64>,
+    /// Per action column, the option class the row belongs to.
+    pub class: Vec<Option<usize>>,
+}
+
+/// The per-row fields of `points.csv`, each one column per action column, in this order.
+const POINT_FIELDS: [&str; 5] = [
+    "max_conflict",
+    "conflict_partner",
+    "mean",
+    "variance",
+    "class",
+];
+
+/// `points.csv` of `concord audit`: header `row,trajectory,step`, then for each of
+/// `max_conflict`, `conflict_partner`, `mean`, `variance`, `class` one column per action
+/// column `a`, named `<field>.<a>` (`max_conflict.a_x,max_conflict.a_y,conflict_partner.a_x,
+/// ...`); one line per point, a missing partner or class an empty field. Numbers are written
+/// in the shortest form that reads back to the same `f64`.
+pub fn write_audit_points_csv(
+    actions: &[String],
+    points: &[AuditPoint],
+    out: &mut impl Write,
+) -> std::io::Result<()> {
+    let mut header = vec!["row".to_owned(), "trajectory".to_owned(), "step".to_owned()];
+    for field in POINT_FIELDS {
+        header.extend(actions.iter().map(|a| csv_field(&format!("{field}.{a}"))));
+    }
+    writeln!(out, "{}", header.join(","))?;
+    let optional = |v: Option<usize>| v.map_or_else(String::new, |v| v.to_string());
+    for p in points {
+        let mut line = format!("{},{},{}", p.row, p.trajectory, p.step);
+        let fields = p
+            .max_conflict
+            .iter()
+            .map(f64::to_string)
+            .chain(p.conflict_partner.iter().map(|&v| optional(v)))
+            .chain(p.mean.iter().map(f64::to_string))
+            .chain(p.variance.iter().map(f64::to_string))
+            .chain(p.class.iter().map(|&v| optional(v)));
+        for field in fields {
+            line.push(',');
+            line.push_str(&field);
+        }
+        writeln!(out, "{line}")?;
     }
     Ok(())
 }

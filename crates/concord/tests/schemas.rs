@@ -107,6 +107,31 @@ fn conflict_json_is_pinned() {
 }
 
 #[test]
+fn audit_points_csv_is_pinned() {
+    let point = |row: usize, partner: Option<usize>, class: Option<usize>| schema::AuditPoint {
+        row,
+        trajectory: 7,
+        step: row as u32,
+        max_conflict: vec![0.25, 1e-3],
+        conflict_partner: vec![partner, None],
+        mean: vec![-0.5, 1.0 / 3.0],
+        variance: vec![0.0625, 2.0],
+        class: vec![class, None],
+    };
+    let mut csv = Vec::new();
+    // A name with a comma is quoted, as in `changes.csv`.
+    let actions = ["a_x".to_owned(), "grip, left".to_owned()];
+    schema::write_audit_points_csv(
+        &actions,
+        &[point(0, Some(1), Some(0)), point(1, None, None)],
+        &mut csv,
+    )
+    .unwrap();
+    assert_eq!(schema::AUDIT_VERSION, 3);
+    golden("audit-points-v3.csv", &String::from_utf8(csv).unwrap());
+}
+
+#[test]
 fn recorded_parameters_reproduce_the_report() {
     let first = cleaning().report_view();
     let params: CleanParams =
