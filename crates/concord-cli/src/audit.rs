@@ -17,6 +17,8 @@
 //! `original_row` is not ascending, or a file too small for the Option Class step to score,
 //! is a second network trained for the uncertainty section.
 //! Nothing is written outside `DIR`; a file in `DIR` that would replace the input is refused.
+//! The files are one output set (`crate::output`): staged, then committed together with
+//! `audit.json` last as its seal (`output_set`), so `concord verify DIR` checks them.
 //! `DIR` receives:
 //!
 //! | file | content |
@@ -46,6 +48,7 @@
 //! as `points`: 315 MB at 300,000 rows). Every key and column, with its type and meaning,
 //! is documented in `docs/audit.md`.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -55,14 +58,14 @@ use concord_conflict::{ConflictReport, Sigma};
 use concord_data::Dataset;
 use concord_options::{CorrectionReport, OptionClass};
 use concord_plot::{
-    Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, missing_links,
+    Axis, Colour, Figure, Layer, Link, Page, Panel, Scale, Section, Table, render_svg,
 };
 use concord_uncertainty::{Method, Prediction};
 use serde::Serialize;
 
 use crate::args::DataArgs;
 use crate::conflict::number;
-use crate::output::{check_directory_outputs, write_json, write_svg, write_text, write_with};
+use crate::output::{OutputSet, Pending, check_directory_outputs, sealed};
 use crate::{CliError, progress};
 
 /// Arguments of `concord audit`.
@@ -93,7 +96,7 @@ pub struct AuditArgs {
     seed: u64,
 }
 
-const JSON: &str = "audit.json";
+const JSON: &str = crate::output::AUDIT_SEAL;
 const POINTS: &str = "points.csv";
 const HTML: &str = "index.html";
 /// The figures' names; each is drawn to `<name>.svg` (see [`svg`]).
@@ -235,7 +238,7 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
     }
     .check()
     .map_err(concord::Error::from)?;
-    prepare_dir(&args.report, &args.data.file, args.force)?;
+    let mut pending = prepare_dir(&args.report, &args.data.file, args.force)?;
 
     let bar = progress::reporter(when);
     let concord::Audit {
@@ -287,47 +290,72 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
         },
     };
 
-    for figure in &figures {
-        write_svg(&args.report.join(svg(&figure.name)), figure)?;
-    }
-    let points = points(&data, &conflicts, &prediction, &membership);
-    write_with(&args.report.join(POINTS), |out| {
-        schema::write_audit_points_csv(data.action_names(), &points, out)
-    })?;
-    write_json(&args.report.join(JSON), &audit)?;
-    let page = page(&audit, &plane, &data);
-    let missing = missing_links(&args.report, &page);
-    if !missing.is_empty() {
-        return Err(CliError::Output(format!(
-            "{}: the report would link missing files: {}",
-            args.report.display(),
-            missing.join(", ")
-        )));
-    }
-    write_text(&args.report.join(HTML), &page.to_html())?;
-    // Only now, so that an audit that fails half-way leaves the earlier report whole: an
-    // earlier audit's plot that this one does not draw would otherwise sit beside it.
-    for stale in FIGURES.map(svg) {
-        if !audit.files.plots.contains(&stale) {
-            let stale = args.report.join(stale);
-            if stale.is_file() {
-                std::fs::remove_file(&stale)
-                    .map_err(|e| CliError::Output(format!("{}: {e}", stale.display())))?;
+    // Every file is staged first and the set lands at once, `audit.json` (its seal) last: an
+    // audit that fails half-way leaves the earlier report whole, and an earlier audit's plot
+    // that this one does not draw goes with it.
+    for name in FIGURES {
+        let path = args.report.join(svg(name));
+        match figures.iter().find(|f| f.name == name) {
+            Some(figure) => {
+                let text = render_svg(figure).map_err(|e| CliError::Output(e.to_string()))?;
+                pending.stage_file(&path, |out| out.write_all(text.as_bytes()))?;
             }
+            None => pending.leave_out(&path)?,
         }
     }
+    let points = points(&data, &conflicts, &prediction, &membership);
+    pending.stage_file(&args.report.join(POINTS), |out| {
+        schema::write_audit_points_csv(data.action_names(), &points, out)
+    })?;
+    let page = page(&audit, &plane, &data);
+    let staged: Vec<String> = [JSON, POINTS]
+        .map(String::from)
+        .into_iter()
+        .chain(audit.files.plots.clone())
+        .collect();
+    let unknown: Vec<&str> = page
+        .local_files()
+        .into_iter()
+        .filter(|f| !staged.iter().any(|s| s == f))
+        .collect();
+    if !unknown.is_empty() {
+        return Err(CliError::Output(format!(
+            "{}: the report would link files it does not write: {}",
+            args.report.display(),
+            unknown.join(", ")
+        )));
+    }
+    let html = page.to_html();
+    pending.stage_file(&args.report.join(HTML), |out| {
+        out.write_all(html.as_bytes())
+    })?;
+    let json = serde_json::to_value(&audit).map_err(|e| CliError::Output(e.to_string()))?;
+    pending.commit(|manifest| sealed(json, manifest))?;
     print_text(&audit, &args.report);
     Ok(())
 }
 
-/// Checks that the audit replaces nothing in `dir` without `--force` (nor the input), then
-/// creates `dir`.
-fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<(), CliError> {
-    let files = [JSON.to_owned(), POINTS.to_owned(), HTML.to_owned()]
+/// Checks that the audit replaces nothing in `dir` without `--force` (nor the input),
+/// creates `dir`, and prepares the audit's files as one output set sealed by `audit.json`
+/// (its lock held from here on).
+fn prepare_dir(dir: &Path, input: &Path, force: bool) -> Result<Pending, CliError> {
+    let members = FIGURES
+        .map(svg)
         .into_iter()
-        .chain(FIGURES.map(svg));
-    check_directory_outputs(dir, files, "--report", &[input], force)?;
-    std::fs::create_dir_all(dir).map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))
+        .chain([POINTS.to_owned(), HTML.to_owned()]);
+    check_directory_outputs(
+        dir,
+        std::iter::once(JSON.to_owned()).chain(members.clone()),
+        "--report",
+        &[input],
+        force,
+    )?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Output(format!("{}: {e}", dir.display())))?;
+    members
+        .fold(OutputSet::new(force), |set, name| set.file(dir.join(name)))
+        .seal(dir.join(JSON))
+        .prepare(&[input])
 }
 
 /// Where the rows sit in the plots. Two state columns are drawn as they are (first across);
@@ -1033,7 +1061,7 @@ mod tests {
                 .collect(),
         };
         for clusters in [false, true] {
-            let svg = concord_plot::render_svg(&figure(clusters)).unwrap();
+            let svg = render_svg(&figure(clusters)).unwrap();
             assert!(svg.len() < 5_000_000, "{clusters}: {} bytes", svg.len());
         }
     }

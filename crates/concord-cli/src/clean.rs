@@ -61,7 +61,7 @@ use concord_options::{
 use serde::Serialize;
 
 use crate::args::DataArgs;
-use crate::output::{Manifest, OutputSet, sibling};
+use crate::output::{OutputSet, sealed, sibling};
 use crate::{CliError, print_report, progress};
 
 /// The detector, by command-line name.
@@ -260,7 +260,7 @@ pub fn run(args: &CleanArgs, when: progress::When) -> Result<(), CliError> {
         write_cleaned(args, &output, target, &resolved.data)
     })?;
     pending.stage_file(&changes_path, |out| cleaned.write_changes_csv(out))?;
-    pending.commit(|manifest| sealed_report(report_json, manifest))?;
+    pending.commit(|manifest| sealed(report_json, manifest))?;
 
     let summary = Summary {
         input: args.data.file.display().to_string(),
@@ -455,15 +455,6 @@ fn report_with(
 
 /// The report as written: `report` with the output set's manifest added as `output_set`
 /// (what `concord verify` checks the data and change log against).
-fn sealed_report(mut report: serde_json::Value, manifest: &Manifest) -> String {
-    if let Some(object) = report.as_object_mut() {
-        // A Manifest is plain strings and integers: it always serialises.
-        let manifest = serde_json::to_value(manifest).expect("manifest serialises");
-        object.insert("output_set".into(), manifest);
-    }
-    serde_json::to_string_pretty(&report).expect("a JSON value serialises") + "\n"
-}
-
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
     data.action_names()
         .iter()

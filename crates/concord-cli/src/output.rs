@@ -1,11 +1,12 @@
 //! Everything the `concord` binary writes goes through here.
 //!
-//! Single files (`concord demo`, `concord audit`) are written atomically
+//! Single files (`concord demo`) are written atomically
 //! (`concord_data::io::write_with`): a reader never sees half a file, and a failed write
 //! leaves the earlier file in place.
 //!
 //! Files that belong together — `concord clean -o OUT` writes the data `OUT`, its change
-//! log `<stem>.changes.csv` and its report `<stem>.report.json` — are an [`OutputSet`],
+//! log `<stem>.changes.csv` and its report `<stem>.report.json`; `concord audit --report DIR`
+//! its plots, `points.csv` and `index.html`, sealed by `audit.json` — are an [`OutputSet`],
 //! written as one:
 //!
 //! 1. [`OutputSet::prepare`] runs **before any computation**. Every member's directory must
@@ -53,18 +54,10 @@ use sha2::{Digest, Sha256};
 
 use crate::CliError;
 
-/// Writes `path` through `fill`, atomically.
-pub(crate) fn write_with(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
-) -> Result<(), CliError> {
-    concord_data::io::write_with(path, fill)?;
-    Ok(())
-}
-
 /// Writes `text` to `path`.
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), CliError> {
-    write_with(path, |out| out.write_all(text.as_bytes()))
+    concord_data::io::write_with(path, |out| out.write_all(text.as_bytes()))?;
+    Ok(())
 }
 
 /// Writes `value` to `path` as pretty JSON ending in a newline.
@@ -77,6 +70,17 @@ pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), CliE
 pub(crate) fn write_svg(path: &Path, figure: &concord_plot::Figure) -> Result<(), CliError> {
     let svg = concord_plot::render_svg(figure).map_err(|e| CliError::Output(e.to_string()))?;
     write_text(path, &svg)
+}
+
+/// The seal's text: `report` (a JSON object) with the set's manifest as `output_set`,
+/// pretty-printed and ending in a newline.
+pub(crate) fn sealed(mut report: serde_json::Value, manifest: &Manifest) -> String {
+    if let Some(object) = report.as_object_mut() {
+        // A Manifest is plain strings and integers: it always serialises.
+        let manifest = serde_json::to_value(manifest).expect("manifest serialises");
+        object.insert("output_set".into(), manifest);
+    }
+    serde_json::to_string_pretty(&report).expect("a JSON value serialises") + "\n"
 }
 
 /// Checks, before any work, that writing the files `names` into the directory `dir` (named
@@ -165,6 +169,9 @@ pub(crate) struct Entry {
 
 const MANIFEST_VERSION: u32 = 1;
 
+/// The seal of a `concord audit` report directory.
+pub(crate) const AUDIT_SEAL: &str = "audit.json";
+
 impl OutputSet {
     /// An empty set; `force` allows replacing existing members (and the input).
     pub fn new(force: bool) -> Self {
@@ -211,6 +218,7 @@ impl OutputSet {
             set: self,
             seal,
             staged: Vec::new(),
+            absent: Vec::new(),
             _lock: lock,
         })
     }
@@ -357,6 +365,8 @@ pub(crate) struct Pending {
     seal: PathBuf,
     /// Staged members, in commit order.
     staged: Vec<Staged>,
+    /// Members this version of the set does not have (see [`Pending::leave_out`]).
+    absent: Vec<PathBuf>,
     _lock: Lock,
 }
 
@@ -375,12 +385,21 @@ impl Pending {
                 path.display()
             )));
         }
-        if self.staged.iter().any(|s| s.target == path) {
+        if self.staged.iter().any(|s| s.target == path) || self.absent.iter().any(|a| a == path) {
             return Err(CliError::Output(format!(
                 "{}: staged twice",
                 path.display()
             )));
         }
+        Ok(())
+    }
+
+    /// Marks the member `path` as absent from this version of the set (a plot with nothing
+    /// to draw): a file an earlier version left there is removed on commit, after the old
+    /// seal and before the new members land, so no seal ever lists it wrongly.
+    pub fn leave_out(&mut self, path: &Path) -> Result<(), CliError> {
+        self.check_member(path)?;
+        self.absent.push(path.to_path_buf());
         Ok(())
     }
 
@@ -457,7 +476,7 @@ impl Pending {
     }
 
     /// Writes the seal from `seal(manifest)` and renames every member into place, the seal
-    /// last. Every member must have been staged.
+    /// last. Every member must have been staged or left out.
     pub fn commit(self, seal: impl FnOnce(&Manifest) -> String) -> Result<Manifest, CliError> {
         self.commit_until(seal, usize::MAX)
     }
@@ -472,7 +491,7 @@ impl Pending {
             .set
             .members
             .iter()
-            .find(|m| !self.staged.iter().any(|s| &s.target == *m))
+            .find(|m| !self.staged.iter().any(|s| &s.target == *m) && !self.absent.contains(m))
         {
             return Err(CliError::Output(format!(
                 "{}: never staged",
@@ -489,6 +508,9 @@ impl Pending {
         // An old seal goes first: from here until the new seal lands, the set visibly has
         // no report rather than one that describes other data.
         remove_any(&self.seal).map_err(write_error(&self.seal))?;
+        for absent in &self.absent {
+            remove_any(absent).map_err(write_error(absent))?;
+        }
         let mut done = 0;
         while !self.staged.is_empty() {
             if done == renames {
@@ -643,7 +665,8 @@ fn sync_dir(dir: &Path) -> std::io::Result<()> {
 /// Arguments of `concord verify`.
 #[derive(clap::Args, Debug)]
 pub struct VerifyArgs {
-    /// The output `concord clean -o OUT` wrote; its report is `<OUT stem>.report.json`.
+    /// The output `concord clean -o OUT` wrote (its report is `<OUT stem>.report.json`), or
+    /// the directory `concord audit --report DIR` wrote (sealed by `DIR/audit.json`).
     output: PathBuf,
     /// Print the checked members as JSON (`seal`, and `files`: `path`, `kind`, `bytes`,
     /// `sha256`).
@@ -653,13 +676,19 @@ pub struct VerifyArgs {
 
 /// Runs `concord verify`.
 pub(crate) fn run_verify(args: &VerifyArgs) -> Result<(), CliError> {
-    let seal = sibling(&args.output, "report.json");
+    let audit = args.output.join(AUDIT_SEAL);
+    let (seal, member) = if args.output.is_dir() && audit.is_file() {
+        (audit, None)
+    } else {
+        let name = args.output.file_name().map(|n| n.to_string_lossy());
+        (sibling(&args.output, "report.json"), Some(name))
+    };
     let verified = verify(&seal)?;
-    let name = args.output.file_name().map(|n| n.to_string_lossy());
-    if !verified
-        .files
-        .iter()
-        .any(|f| Some(f.path.as_str()) == name.as_deref())
+    if let Some(name) = member
+        && !verified
+            .files
+            .iter()
+            .any(|f| Some(f.path.as_str()) == name.as_deref())
     {
         return Err(usage(
             &args.output,
@@ -839,6 +868,24 @@ mod tests {
             "{err}"
         );
         assert_eq!(err.lines().count(), 1);
+    }
+
+    #[test]
+    fn a_member_left_out_is_removed_on_commit_and_not_listed() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = paths(dir.path());
+        write(&p, false, "a\n", "row\n", usize::MAX);
+        let mut pending = set(&p, true).prepare(&[]).unwrap();
+        pending
+            .stage_file(&p.data, |w| w.write_all(b"b\n"))
+            .unwrap();
+        pending.leave_out(&p.log).unwrap();
+        assert!(pending.leave_out(&p.log).is_err(), "left out twice");
+        pending.commit(seal_text).unwrap();
+        assert!(!p.log.exists());
+        let verified = verify(&p.report).unwrap();
+        let listed: Vec<&str> = verified.files.iter().map(|f| f.path.as_str()).collect();
+        assert_eq!(listed, ["out.csv"]);
     }
 
     #[test]

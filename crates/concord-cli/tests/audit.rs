@@ -150,6 +150,7 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
             "uncertainty",
             "option_classes",
             "files",
+            "output_set",
         ])
     );
     let dimension = &json["conflict"]["dimensions"][0];
@@ -245,6 +246,8 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
         written.remove("audit.json")
             && written.remove("index.html")
             && written.remove("points.csv")
+            && written.remove(".audit.json.concord.lock"),
+        "{written:?}"
     );
     assert_eq!(plots, written, "files.plots lists exactly the SVGs written");
     for plot in &plots {
@@ -382,6 +385,28 @@ fn writes_a_consistent_report_and_leaves_the_input_alone() {
             "{file}"
         );
     }
+
+    // The files are one output set sealed by audit.json: whole, `concord verify` says so;
+    // a changed member, it names the file.
+    let listed: BTreeSet<String> = json["output_set"]["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["path"].as_str().unwrap().to_owned())
+        .collect();
+    let mut members = plots.clone();
+    members.extend(["points.csv".to_owned(), "index.html".to_owned()]);
+    assert_eq!(listed, members);
+    let (code, stdout, stderr) = run(&["verify".as_ref(), report.as_os_str()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("the output set is whole"), "{stdout}");
+    std::fs::write(report.join("points.csv"), "row\n").unwrap();
+    let (code, _, stderr) = run(&["verify".as_ref(), report.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("points.csv: differs from its report"),
+        "{stderr}"
+    );
 }
 
 /// The fixture with two more state columns in front, a clock and the trajectory's context:
@@ -485,4 +510,37 @@ fn bad_input_exits_with_code_2_and_one_line_naming_the_file() {
     // audit has no --force to suggest.
     assert!(!stderr.contains("--force"), "{stderr}");
     assert_eq!(std::fs::read(&inside).unwrap(), before);
+}
+
+/// An audit that finds no class draws no histograms: run with `--force` into an earlier
+/// report, it removes that report's `histograms.svg` in the same commit, and the directory
+/// verifies.
+#[test]
+fn a_plot_not_drawn_again_goes_with_the_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let (code, _, stderr) = audit(Path::new(&fixture("obstacle2d_demos.csv")), &report);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(report.join("histograms.svg").is_file());
+
+    // Four demonstrators side by side, all going straight up: nothing conflicts.
+    let calm = dir.path().join("calm.csv");
+    let mut text = String::from("trajectory,step,x,y,a_x,a_y\n");
+    for t in 0..4 {
+        for s in 0..30 {
+            let (x, y) = (0.1 * f64::from(t), 0.03 * f64::from(s));
+            text.push_str(&format!("{t},{s},{x},{y},0,1\n"));
+        }
+    }
+    std::fs::write(&calm, text).unwrap();
+    let mut again = args(&calm, &report);
+    again.push("--force".as_ref());
+    let (code, _, stderr) = run(&again);
+    assert_eq!(code, Some(0), "{stderr}");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("audit.json")).unwrap()).unwrap();
+    assert_eq!(json["option_classes"]["classes"], serde_json::json!([]));
+    assert!(!report.join("histograms.svg").exists());
+    let (code, _, stderr) = run(&["verify".as_ref(), report.as_os_str()]);
+    assert_eq!(code, Some(0), "{stderr}");
 }

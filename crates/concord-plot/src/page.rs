@@ -215,17 +215,33 @@ pub fn escape(text: &str) -> String {
     out
 }
 
+impl Page {
+    /// The files the page refers to, in page order: every image and link href that is
+    /// relative, without its `?query` or `#fragment` (in-page anchors and absolute URLs
+    /// name no file of the page's own).
+    pub fn local_files(&self) -> Vec<&str> {
+        self.hrefs().filter_map(|h| local_file(h)).collect()
+    }
+
+    fn hrefs(&self) -> impl Iterator<Item = &String> {
+        self.sections
+            .iter()
+            .flat_map(|s| s.image.iter().chain(s.links.iter().map(|l| &l.href)))
+    }
+}
+
+/// The file an href names relative to its page, if any.
+fn local_file(href: &str) -> Option<&str> {
+    let path = href.split(['#', '?']).next().unwrap_or_default();
+    (!(path.is_empty() || is_absolute_url(path))).then_some(path)
+}
+
 /// The hrefs of `page` (images and links) that are relative and do not name an existing
 /// file under `html_dir`, in page order. Absolute URLs (`scheme:`), in-page anchors (`#...`)
 /// and a `?query`/`#fragment` suffix are not checked.
 pub fn missing_links(html_dir: &Path, page: &Page) -> Vec<String> {
-    page.sections
-        .iter()
-        .flat_map(|s| s.image.iter().chain(s.links.iter().map(|l| &l.href)))
-        .filter(|href| {
-            let path = href.split(['#', '?']).next().unwrap_or_default();
-            !(path.is_empty() || is_absolute_url(path) || html_dir.join(path).is_file())
-        })
+    page.hrefs()
+        .filter(|href| local_file(href).is_some_and(|path| !html_dir.join(path).is_file()))
         .cloned()
         .collect()
 }
@@ -332,6 +348,11 @@ mod tests {
         assert!(!html.contains("<script") && !html.contains("<link"));
         assert!(html.contains("<img src=\"fig3_5.svg\""));
         assert!(html.contains("<a href=\"#s2\">about</a>"));
+    }
+
+    #[test]
+    fn local_files_are_the_relative_hrefs_without_anchors_or_urls() {
+        assert_eq!(page().local_files(), ["fig3_5.svg", "fig3_5.json"]);
     }
 
     #[test]
