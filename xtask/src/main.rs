@@ -14,7 +14,8 @@
 //! `cargo xtask test` shares its compiled crates with the `cargo test --workspace` it runs
 //! (a release build of the workspace beside the test build took CI several minutes for
 //! nothing). Benchmarks, the reproduction and fuzzing measure optimised code: started from a
-//! dev build, they run `cargo run --release --package xtask` with the same arguments.
+//! dev build, they run `cargo run --release --package xtask` with the same arguments
+//! (unless `CONCORD_XTASK_IN_PLACE` is set, as the tests that run this binary do).
 //!
 //! Each benchmark writes `DIR/<name>.json` (default `target/concord-bench/`) and prints a
 //! short summary. Figures are ratios measured within one run where a comparison is the
@@ -98,16 +99,22 @@ enum Command {
 }
 
 impl Command {
-    /// Whether the command measures or exercises the code at speed (every command but
-    /// `test`, whose tests run in the dev profile anyway).
+    /// Whether the command measures or exercises the code at speed: every command but
+    /// `test` (whose tests run in the dev profile anyway) and `bench --list`.
     fn wants_release(&self) -> bool {
-        !matches!(self, Command::Test)
+        !matches!(self, Command::Test | Command::Bench { list: true, .. })
     }
 }
 
+/// Set: run in this build whatever its profile. The release build [`in_release`] starts
+/// gets it (a release profile with debug assertions would otherwise start itself again and
+/// again), and so do the tests that run this binary (they test the build they made).
+const IN_PLACE: &str = "CONCORD_XTASK_IN_PLACE";
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if cfg!(debug_assertions) && cli.command.wants_release() {
+    if cfg!(debug_assertions) && cli.command.wants_release() && std::env::var_os(IN_PLACE).is_none()
+    {
         return in_release();
     }
     let result = match cli.command {
@@ -150,22 +157,26 @@ fn main() -> ExitCode {
 }
 
 /// Runs this invocation again as a release build (`cargo run --release --package xtask`,
-/// same arguments, same working directory) and exits as it does.
+/// same arguments, same working directory and environment) and exits as it does. Flags
+/// given to cargo itself (`cargo --offline xtask ...`) do not reach that build; their
+/// environment variables (`CARGO_NET_OFFLINE=true`) do.
 fn in_release() -> ExitCode {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let status = process::Command::new(cargo)
         .args(["run", "--release", "--package", "xtask", "--"])
         .args(std::env::args_os().skip(1))
+        .env(IN_PLACE, "1")
         .status();
     match status {
         Ok(status) if status.success() => ExitCode::SUCCESS,
         Ok(status) => {
-            // A signal has no code; a code above 255 cannot be passed on as it is.
-            let code = status
-                .code()
-                .and_then(|c| u8::try_from(c).ok())
-                .unwrap_or(1);
-            ExitCode::from(code.max(1))
+            // Killed by a signal: 128 + its number, as a shell reports it.
+            #[cfg(unix)]
+            let signal = std::os::unix::process::ExitStatusExt::signal(&status).map(|s| 128 + s);
+            #[cfg(not(unix))]
+            let signal = None;
+            let code = status.code().or(signal).and_then(|c| u8::try_from(c).ok());
+            ExitCode::from(code.unwrap_or(1).max(1))
         }
         Err(e) => {
             eprintln!("xtask: cargo run --release --package xtask: cannot start: {e}");

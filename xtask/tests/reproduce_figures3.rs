@@ -22,6 +22,8 @@ const FIGURES: [(&str, usize); 10] = [
 
 fn run(out: &Path, threads: &str) -> String {
     let run = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        // This build, not the release build a dev-profile xtask hands benchmarks over to.
+        .env("CONCORD_XTASK_IN_PLACE", "1")
         .env("RAYON_NUM_THREADS", threads)
         .args(["reproduce", "--quick", "--out"])
         .arg(out)

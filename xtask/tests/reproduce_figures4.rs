@@ -34,6 +34,8 @@ fn the_option_class_figures_and_tables_reproduce() {
     let out =
         std::env::temp_dir().join(format!("concord-reproduce-figures4-{}", std::process::id()));
     let run = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        // This build, not the release build a dev-profile xtask hands benchmarks over to.
+        .env("CONCORD_XTASK_IN_PLACE", "1")
         .args(["reproduce", "--quick", "--out"])
         .arg(&out)
         .arg("--only")
@@ -110,6 +112,8 @@ fn the_option_class_figures_and_tables_reproduce() {
     // Same command, same files: a second run writes identical JSON.
     let again = out.with_extension("again");
     Command::new(env!("CARGO_BIN_EXE_xtask"))
+        // This build, not the release build a dev-profile xtask hands benchmarks over to.
+        .env("CONCORD_XTASK_IN_PLACE", "1")
         .args([
             "reproduce",
             "--quick",

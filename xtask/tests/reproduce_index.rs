@@ -38,6 +38,8 @@ fn the_index_links_existing_files_and_shows_each_figure_with_its_labels() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path();
     let run = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        // This build, not the release build a dev-profile xtask hands benchmarks over to.
+        .env("CONCORD_XTASK_IN_PLACE", "1")
         .args(["reproduce", "--quick", "--only", name, "--out"])
         .arg(out)
         .output()

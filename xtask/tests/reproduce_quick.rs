@@ -36,6 +36,8 @@ fn keys(v: &Value) -> BTreeSet<&str> {
 fn the_quick_reproduction_reports_both_configurations_and_every_failure() {
     let out = std::env::temp_dir().join(format!("concord-reproduce-quick-{}", std::process::id()));
     let run = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        // This build, not the release build a dev-profile xtask hands benchmarks over to.
+        .env("CONCORD_XTASK_IN_PLACE", "1")
         .args(["reproduce", "--quick", "--out"])
         .arg(&out)
         .output()

@@ -308,15 +308,11 @@ pub fn run(args: &AuditArgs, when: progress::When) -> Result<(), CliError> {
         schema::write_audit_points_csv(data.action_names(), &points, out)
     })?;
     let page = page(&audit, &plane, &data);
-    let staged: Vec<String> = [JSON, POINTS]
-        .map(String::from)
-        .into_iter()
-        .chain(audit.files.plots.clone())
-        .collect();
+    // The page may only link what this commit writes (the set's seal and staged files).
     let unknown: Vec<&str> = page
         .local_files()
         .into_iter()
-        .filter(|f| !staged.iter().any(|s| s == f))
+        .filter(|f| !pending.writes(&args.report.join(f)))
         .collect();
     if !unknown.is_empty() {
         return Err(CliError::Output(format!(

@@ -453,8 +453,6 @@ fn report_with(
     Ok(value)
 }
 
-/// The report as written: `report` with the output set's manifest added as `output_set`
-/// (what `concord verify` checks the data and change log against).
 fn changed_per_dimension(data: &Dataset, report: &CorrectionReport) -> Vec<(String, usize)> {
     data.action_names()
         .iter()

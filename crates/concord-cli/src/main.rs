@@ -128,11 +128,13 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Demo(demo::DemoArgs),
     /// Conflicts, uncertainty and the option classes `clean` would form, without changing
-    /// the file: `audit.json` and an HTML page with SVG plots in `--report DIR`.
+    /// the file: `audit.json`, per row `points.csv`, and an HTML page with SVG plots in
+    /// `--report DIR`.
     #[command(allow_negative_numbers = true)]
     Audit(audit::AuditArgs),
-    /// Check that `clean`'s output set is whole: the data and change log match the sizes
-    /// and SHA-256 hashes their report carries (exit 2 naming the file that differs).
+    /// Check that an output set is whole (`clean`'s data and change log, or an audit's
+    /// directory): its members match the sizes and SHA-256 hashes its report carries (exit 2
+    /// naming the file that differs).
     #[command(allow_negative_numbers = true)]
     Verify(output::VerifyArgs),
 }

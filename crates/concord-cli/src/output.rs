@@ -224,6 +224,18 @@ impl OutputSet {
     }
 }
 
+/// Refuses a directory where a file member goes (`--force` replaces files, never a
+/// directory the user keeps there).
+fn not_a_directory(path: &Path) -> Result<(), CliError> {
+    if path.is_dir() {
+        return Err(usage(
+            path,
+            "is a directory; this output set writes a file there (move it away)",
+        ));
+    }
+    Ok(())
+}
+
 /// The directory a path is in (`.` for a bare name).
 fn parent(path: &Path) -> &Path {
     match path.parent() {
@@ -399,8 +411,14 @@ impl Pending {
     /// seal and before the new members land, so no seal ever lists it wrongly.
     pub fn leave_out(&mut self, path: &Path) -> Result<(), CliError> {
         self.check_member(path)?;
+        not_a_directory(path)?;
         self.absent.push(path.to_path_buf());
         Ok(())
+    }
+
+    /// Whether committing writes `path`: a staged member or the seal.
+    pub fn writes(&self, path: &Path) -> bool {
+        path == self.seal || self.staged.iter().any(|s| s.target == path)
     }
 
     /// Writes the file member `path` through `fill` into its temporary, fsyncs and hashes it.
@@ -410,6 +428,8 @@ impl Pending {
         fill: impl FnOnce(&mut BufWriter<&File>) -> std::io::Result<()>,
     ) -> Result<(), CliError> {
         self.check_member(path)?;
+        // Found at commit, the old seal would already be gone: refuse it now.
+        not_a_directory(path)?;
         let temporary = temporary(path);
         let entry = write_temporary(&temporary, fill).map_err(|e| {
             let _ = remove_any(&temporary);
@@ -676,19 +696,10 @@ pub struct VerifyArgs {
 
 /// Runs `concord verify`.
 pub(crate) fn run_verify(args: &VerifyArgs) -> Result<(), CliError> {
-    let audit = args.output.join(AUDIT_SEAL);
-    let (seal, member) = if args.output.is_dir() && audit.is_file() {
-        (audit, None)
-    } else {
-        let name = args.output.file_name().map(|n| n.to_string_lossy());
-        (sibling(&args.output, "report.json"), Some(name))
-    };
+    let (seal, member) = seal_of(&args.output);
     let verified = verify(&seal)?;
     if let Some(name) = member
-        && !verified
-            .files
-            .iter()
-            .any(|f| Some(f.path.as_str()) == name.as_deref())
+        && !verified.files.iter().any(|f| f.path == name)
     {
         return Err(usage(
             &args.output,
@@ -708,6 +719,28 @@ pub(crate) fn run_verify(args: &VerifyArgs) -> Result<(), CliError> {
             v.seal
         );
     })
+}
+
+/// The seal of the set `output` belongs to, and the member name to look for in it (`None`:
+/// `output` is an audit's directory or its `audit.json`). `clean`'s report beside `output`
+/// comes first, so a cleaned dataset keeps its meaning whatever it is named or holds; else
+/// a directory is an audit's (its seal may be missing after an interrupted audit, which
+/// [`verify`] then says) and a file named `audit.json` is an audit's seal.
+fn seal_of(output: &Path) -> (PathBuf, Option<String>) {
+    let report = sibling(output, "report.json");
+    let name = output
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if report.is_file() {
+        (report, Some(name))
+    } else if output.is_dir() {
+        (output.join(AUDIT_SEAL), None)
+    } else if name == AUDIT_SEAL {
+        (output.to_path_buf(), None)
+    } else {
+        (report, Some(name))
+    }
 }
 
 /// What [`verify`] found in a whole set.
@@ -741,7 +774,7 @@ pub(crate) fn verify(seal: &Path) -> Result<Verified, CliError> {
         .ok_or_else(|| {
             usage(
                 seal,
-                "the report has no 'output_set' (written before Concord 0.2?)",
+                "the report has no 'output_set' (written by an older Concord?)",
             )
         })
         .and_then(|v| {
@@ -886,6 +919,52 @@ mod tests {
         let verified = verify(&p.report).unwrap();
         let listed: Vec<&str> = verified.files.iter().map(|f| f.path.as_str()).collect();
         assert_eq!(listed, ["out.csv"]);
+    }
+
+    #[test]
+    fn a_directory_where_a_file_member_goes_is_refused_before_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = paths(dir.path());
+        std::fs::create_dir(&p.log).unwrap();
+        std::fs::write(p.log.join("keep.txt"), "mine").unwrap();
+        let mut pending = set(&p, true).prepare(&[]).unwrap();
+        for err in [
+            pending.leave_out(&p.log).unwrap_err(),
+            pending
+                .stage_file(&p.log, |w| w.write_all(b"x"))
+                .unwrap_err(),
+        ] {
+            assert!(err.to_string().contains("is a directory"), "{err}");
+        }
+        drop(pending);
+        assert!(p.log.join("keep.txt").is_file());
+    }
+
+    #[test]
+    fn verify_finds_the_seal_of_a_cleaned_file_or_an_audit() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = paths(dir.path());
+        // No report beside `out.csv` yet: its report is still where the error points.
+        assert_eq!(seal_of(&p.data), (p.report.clone(), Some("out.csv".into())));
+        std::fs::write(&p.report, "{}").unwrap();
+        assert_eq!(seal_of(&p.data), (p.report.clone(), Some("out.csv".into())));
+        // A directory without a report beside it is an audit's, sealed or not (yet).
+        let audit = dir.path().join("audit");
+        std::fs::create_dir(&audit).unwrap();
+        assert_eq!(seal_of(&audit), (audit.join(AUDIT_SEAL), None));
+        std::fs::write(audit.join(AUDIT_SEAL), "{}").unwrap();
+        assert_eq!(
+            seal_of(&audit.join(AUDIT_SEAL)),
+            (audit.join(AUDIT_SEAL), None)
+        );
+        // A cleaned LeRobot directory keeps its own report first.
+        let lerobot = dir.path().join("clean");
+        std::fs::create_dir(&lerobot).unwrap();
+        std::fs::write(dir.path().join("clean.report.json"), "{}").unwrap();
+        assert_eq!(
+            seal_of(&lerobot),
+            (dir.path().join("clean.report.json"), Some("clean".into()))
+        );
     }
 
     #[test]

@@ -436,7 +436,8 @@ const POINT_FIELDS: [&str; 5] = [
 /// `max_conflict`, `conflict_partner`, `mean`, `variance`, `class` one column per action
 /// column `a`, named `<field>.<a>` (`max_conflict.a_x,max_conflict.a_y,conflict_partner.a_x,
 /// ...`); one line per point, a missing partner or class an empty field. Numbers are written
-/// in the shortest form that reads back to the same `f64`.
+/// as Rust's `{:?}` does: the fewest digits that read back to the same `f64`, with an
+/// exponent when very small or large (`1e-12`), `NaN`, `inf` and `-inf` for the non-finite.
 pub fn write_audit_points_csv(
     actions: &[String],
     points: &[AuditPoint],
@@ -453,10 +454,10 @@ pub fn write_audit_points_csv(
         let fields = p
             .max_conflict
             .iter()
-            .map(f64::to_string)
+            .map(|v| format!("{v:?}"))
             .chain(p.conflict_partner.iter().map(|&v| optional(v)))
-            .chain(p.mean.iter().map(f64::to_string))
-            .chain(p.variance.iter().map(f64::to_string))
+            .chain(p.mean.iter().map(|v| format!("{v:?}")))
+            .chain(p.variance.iter().map(|v| format!("{v:?}")))
             .chain(p.class.iter().map(|&v| optional(v)));
         for field in fields {
             line.push(',');

@@ -112,10 +112,10 @@ fn audit_points_csv_is_pinned() {
         row,
         trajectory: 7,
         step: row as u32,
-        max_conflict: vec![0.25, 1e-3],
+        max_conflict: vec![0.25, 1e-12],
         conflict_partner: vec![partner, None],
         mean: vec![-0.5, 1.0 / 3.0],
-        variance: vec![0.0625, 2.0],
+        variance: vec![0.0625, f64::NAN],
         class: vec![class, None],
     };
     let mut csv = Vec::new();
