@@ -381,3 +381,26 @@ def test_conflict_plane_draws_wide_states_across_the_conflict(obstacle):
     assert abs(sides[0].mean() - sides[1].mean()) > 0.1
     with pytest.raises(concord.InputError):
         concord.conflict_plane(wide, states=["x"], actions=["a_x", "a_y"], progress=False)
+
+
+def test_the_audit_rows_read_as_a_data_frame(tmp_path, obstacle):
+    """`concord audit`'s points.csv is a table pandas reads: a row per input row, the
+    documented columns, and the class memberships audit.json lists."""
+    report = tmp_path / "audit"
+    done = run_cli(
+        "audit", OBSTACLE, "--report", report, "--epochs", "50",
+        "--continuous", "a_x=-1,1", "--continuous", "a_y=-1,1",
+    )
+    assert done.returncode == 0, done.stderr
+    points = pd.read_csv(report / "points.csv")
+    fields = ["max_conflict", "conflict_partner", "mean", "variance", "class"]
+    assert list(points.columns) == ["row", "trajectory", "step"] + [
+        f"{f}.{a}" for f in fields for a in ("a_x", "a_y")
+    ]
+    assert (points["row"].to_numpy() == np.arange(len(obstacle))).all()
+    assert (points["trajectory"].to_numpy() == obstacle["trajectory"].to_numpy()).all()
+    classes = json.loads((report / "audit.json").read_text())["option_classes"]["classes"]
+    assert classes, "the fixture's lateral conflict forms a class"
+    for c in classes:
+        members = points.loc[points["class.a_x"] == c["id"], "row"].tolist()
+        assert members == c["rows"]

@@ -448,22 +448,28 @@ pub fn write_audit_points_csv(
         header.extend(actions.iter().map(|a| csv_field(&format!("{field}.{a}"))));
     }
     writeln!(out, "{}", header.join(","))?;
-    let optional = |v: Option<usize>| v.map_or_else(String::new, |v| v.to_string());
     for p in points {
-        let mut line = format!("{},{},{}", p.row, p.trajectory, p.step);
-        let fields = p
-            .max_conflict
-            .iter()
-            .map(|v| format!("{v:?}"))
-            .chain(p.conflict_partner.iter().map(|&v| optional(v)))
-            .chain(p.mean.iter().map(|v| format!("{v:?}")))
-            .chain(p.variance.iter().map(|v| format!("{v:?}")))
-            .chain(p.class.iter().map(|&v| optional(v)));
-        for field in fields {
-            line.push(',');
-            line.push_str(&field);
+        write!(out, "{},{},{}", p.row, p.trajectory, p.step)?;
+        for v in &p.max_conflict {
+            write!(out, ",{v:?}")?;
         }
-        writeln!(out, "{line}")?;
+        write_optional(out, &p.conflict_partner)?;
+        for v in p.mean.iter().chain(&p.variance) {
+            write!(out, ",{v:?}")?;
+        }
+        write_optional(out, &p.class)?;
+        writeln!(out)?;
+    }
+    Ok(())
+}
+
+/// `,<value>` per entry, an empty field for `None`.
+fn write_optional(out: &mut impl Write, values: &[Option<usize>]) -> std::io::Result<()> {
+    for v in values {
+        match v {
+            Some(v) => write!(out, ",{v}")?,
+            None => write!(out, ",")?,
+        }
     }
     Ok(())
 }
